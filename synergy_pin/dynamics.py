@@ -1,0 +1,197 @@
+"""The dynamics operator ``D`` and its forward counterpart, batched over samples.
+
+``D(q)(t) = RNEA(q, q̇, q̈) + damping ⊙ q̇`` maps a trajectory to the joint
+torques that produce it. Forward dynamics is ABA with the same damping
+term, ``q̈ = ABA(q, q̇, τ - damping ⊙ q̇)``, so ``simulate(D(θ)) ≈ θ``.
+URDF ``<dynamics damping>`` is parsed by Pinocchio but applied by neither
+algorithm; we add it here in both directions.
+
+All batched calls go through ``pinocchio.rneaInParallel`` / ``abaInParallel``
+on the robot's ``ModelPool`` (columns are samples).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+from .exceptions import InvalidInputError
+from .robot import Robot
+from .trajectory import Trajectory, time_grid
+from .validation import as_float_array, count, positive
+
+__all__ = ["inverse_dynamics", "forward_dynamics", "simulate", "gravity_torque"]
+
+
+def _batch(robot: Robot, name: str, arr: ArrayLike) -> NDArray[np.float64]:
+    a = np.asarray(arr, dtype=float)
+    if a.ndim == 0 or a.shape[-1] != robot.nv:
+        raise InvalidInputError(
+            f"{name} has shape {a.shape}; its last axis must be the robot's {robot.nv} joints"
+        )
+    return a
+
+
+def inverse_dynamics(robot: Robot, q: ArrayLike, v: ArrayLike, a: ArrayLike) -> NDArray[np.float64]:
+    """The operator D: joint torques that realise a motion.
+
+    ``q``, ``v``, ``a``: (..., nv) joint coordinates [rad | m], velocities and
+    accelerations, all with the same shape. Returns ``tau``: (..., nv) [N·m | N].
+    """
+    q, v, a = (_batch(robot, n, x) for n, x in (("q", q), ("v", v), ("a", a)))
+    if not (q.shape == v.shape == a.shape):
+        raise InvalidInputError(f"q, v and a must have the same shape, got {q.shape}, {v.shape}, {a.shape}")
+    shape = q.shape
+    Q = np.ascontiguousarray(robot.to_configuration(q.reshape(-1, robot.nv)))
+    V = np.ascontiguousarray(v.reshape(-1, robot.nv))
+    A = np.ascontiguousarray(a.reshape(-1, robot.nv))
+    tau = np.empty_like(V)
+    # (B, n) C-contiguous arrays transposed are (n, B) column-major: no copies.
+    pin.rneaInParallel(robot.n_threads, robot.pool, Q.T, V.T, A.T, tau.T)
+    if robot.has_damping:
+        tau += robot.damping * V
+    return tau.reshape(shape)
+
+
+def forward_dynamics(robot: Robot, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -> NDArray[np.float64]:
+    """Joint accelerations (..., nv) from ABA with damping; inputs as :func:`inverse_dynamics`."""
+    q, v, tau = (_batch(robot, n, x) for n, x in (("q", q), ("v", v), ("tau", tau)))
+    shape = q.shape
+    Q = np.ascontiguousarray(robot.to_configuration(q.reshape(-1, robot.nv)))
+    V = np.ascontiguousarray(v.reshape(-1, robot.nv))
+    T = np.ascontiguousarray(tau.reshape(-1, robot.nv))
+    if robot.has_damping:
+        T = T - robot.damping * V
+    acc = np.empty_like(V)
+    pin.abaInParallel(robot.n_threads, robot.pool, Q.T, V.T, T.T, acc.T)
+    return acc.reshape(shape)
+
+
+def gravity_torque(robot: Robot, q: ArrayLike) -> NDArray[np.float64]:
+    """Torque that holds the arm still at ``q``: (..., nv) -> (..., nv) [N·m | N]."""
+    q = _batch(robot, "q", q)
+    z = np.zeros_like(q)
+    return inverse_dynamics(robot, q, z, z)
+
+
+def simulate(
+    robot: Robot,
+    torques: ArrayLike,
+    q0: ArrayLike | None = None,
+    duration: float = 1.0,
+    *,
+    v0: ArrayLike | None = None,
+) -> Trajectory:
+    """Forward dynamics of K torque signals, integrated in lockstep with fixed-step RK4.
+
+    Parameters
+    ----------
+    torques:
+        (K, N+1, nv) [N·m | N], sampled on the uniform grid ``t_n = n T / N``.
+        Between samples the torque is interpolated **linearly**: RK4's midpoint
+        stages use the mean of the two neighbouring samples.
+    q0:
+        (nv,) start posture [rad | m]; default ``robot.q0``. The arm starts at rest
+        unless ``v0`` (nv,) or (K, nv) is given.
+    duration:
+        T [s] > 0; the step is ``h = T / N``.
+
+    Returns a :class:`Trajectory` whose ``a`` is ABA evaluated at each sample
+    (so ``D(q, v, a) = torques`` holds to round-off at every sample).
+    Each RK4 stage is one ``abaInParallel`` call over all K signals.
+    """
+    u = as_float_array("torques", torques, (None, None, robot.nv), hint="expected (K, N+1, nv)")
+    K, n1, nv = u.shape
+    if K == 0:
+        raise InvalidInputError("torques holds no signals (K = 0); pass at least one signal")
+    count("number of time steps N", n1 - 1, 2)
+    T = positive("duration", duration)
+    x0 = robot.q0 if q0 is None else robot.check_configuration("q0", q0)
+    N = n1 - 1
+    h = T / N
+    v_init = np.zeros((K, nv))
+    if v0 is not None:
+        v_arr = as_float_array("v0", np.atleast_2d(v0), (None, nv))
+        if v_arr.shape[0] not in (1, K):
+            raise InvalidInputError(f"v0 has {v_arr.shape[0]} rows; give one (nv,) velocity or one per signal ({K})")
+        v_init[:] = v_arr
+
+    # RK4 as linear algebra: every stage state is a fixed linear combination of
+    # Z = [x, v, a1, a2, a3, a4] (each (K, nv)), computed with one small matmul,
+    # and every stage derivative is one abaInParallel call writing into Z.
+    # With v_s the stage velocities, x2 = x + h/2 v, x3 = x + h/2 v2,
+    # x4 = x + h v3 expand to the rows below. All buffers are C-contiguous
+    # (K, nv) slabs whose transposes are the (nv, K) column-major batches
+    # Pinocchio takes without copying.
+    h2 = h * h
+    c_stage = (
+        np.array([[1.0, 0.5 * h, 0.0], [0.0, 1.0, 0.5 * h]]),  # -> x2, v2
+        np.array([[1.0, 0.5 * h, 0.25 * h2, 0.0], [0.0, 1.0, 0.0, 0.5 * h]]),  # -> x3, v3
+        np.array([[1.0, h, 0.0, 0.5 * h2, 0.0], [0.0, 1.0, 0.0, 0.0, h]]),  # -> x4, v4
+    )
+    c_step = np.array(
+        [[1.0, h, h2 / 6, h2 / 6, h2 / 6, 0.0], [0.0, 1.0, h / 6, h / 3, h / 3, h / 6]]
+    )
+    ut = np.ascontiguousarray(u.transpose(1, 0, 2))  # (N+1, K, nv) torque samples
+    ut_mid = 0.5 * (ut[1:] + ut[:-1])  # (N, K, nv) linear interpolation at midpoints
+    hist = np.empty((n1, 3, K, nv))  # x, v, a at each sample
+    Z = np.empty((6, K, nv))
+    Znext = np.empty((6, K, nv))
+    Y = np.empty((2, K, nv))  # stage state x_s, v_s
+    tau = np.empty((K, nv))
+    Z[0] = x0
+    Z[1] = v_init
+    pool, nt = robot.pool, robot.n_threads
+    damp = robot.damping if robot.has_damping else None
+    chart_identity = robot._chart.identity
+    aba = pin.abaInParallel
+
+    def config(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        return (x if chart_identity else robot.to_configuration(x)).T
+
+    def torque(u_s: NDArray[np.float64], vs: NDArray[np.float64]) -> NDArray[np.float64]:
+        if damp is None:
+            return u_s.T
+        np.multiply(vs, damp, out=tau)
+        np.subtract(u_s, tau, out=tau)
+        return tau.T
+
+    # Views are built once: the loop body is 4 ABA calls, 4 matmuls and a copy.
+    views = []
+    for buf, other in ((Z, Znext), (Znext, Z)):
+        views.append((buf, buf.reshape(6, -1), other.reshape(6, -1)[:2],
+                      [buf[i].T for i in range(6)]))
+    Yflat = Y.reshape(2, -1)
+    YxT, YvT = Y[0].T, Y[1].T
+    fast = chart_identity and damp is None
+    cur = 0
+    for n in range(N):
+        buf, flat, nxt, zT = views[cur]
+        if fast:
+            aba(nt, pool, zT[0], zT[1], ut[n].T, zT[2])  # a1 at the sample (recorded)
+            hist[n] = buf[:3]
+            np.dot(c_stage[0], flat[:3], out=Yflat)
+            aba(nt, pool, YxT, YvT, ut_mid[n].T, zT[3])  # a2
+            np.dot(c_stage[1], flat[:4], out=Yflat)
+            aba(nt, pool, YxT, YvT, ut_mid[n].T, zT[4])  # a3
+            np.dot(c_stage[2], flat[:5], out=Yflat)
+            aba(nt, pool, YxT, YvT, ut[n + 1].T, zT[5])  # a4
+        else:
+            aba(nt, pool, config(buf[0]), zT[1], torque(ut[n], buf[1]), zT[2])
+            hist[n] = buf[:3]
+            np.dot(c_stage[0], flat[:3], out=Yflat)
+            aba(nt, pool, config(Y[0]), YvT, torque(ut_mid[n], Y[1]), zT[3])
+            np.dot(c_stage[1], flat[:4], out=Yflat)
+            aba(nt, pool, config(Y[0]), YvT, torque(ut_mid[n], Y[1]), zT[4])
+            np.dot(c_stage[2], flat[:5], out=Yflat)
+            aba(nt, pool, config(Y[0]), YvT, torque(ut[n + 1], Y[1]), zT[5])
+        np.dot(c_step, flat, out=nxt)
+        cur = 1 - cur
+    buf, flat, nxt, zT = views[cur]
+    aba(nt, pool, config(buf[0]), zT[1], torque(ut[N], buf[1]), zT[2])
+    hist[N] = buf[:3]
+    out_q = np.ascontiguousarray(hist[:, 0].transpose(1, 0, 2))
+    out_v = np.ascontiguousarray(hist[:, 1].transpose(1, 0, 2))
+    out_a = np.ascontiguousarray(hist[:, 2].transpose(1, 0, 2))
+    return Trajectory(time_grid(T, N), out_q, out_v, out_a)

@@ -1,0 +1,318 @@
+"""End-effector kinematics: positions, Jacobians, inverse kinematics, paths, workspace.
+
+All functions take joint coordinates ``x`` with ``nv`` columns (see
+:mod:`synergy_pin.robot`) and return world-frame quantities of the robot's
+end-effector frame. Positions are in metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+from .exceptions import InvalidInputError, UnreachableTargetError
+from .robot import Robot
+from .validation import as_float_array
+
+__all__ = [
+    "ee_positions",
+    "ee_velocities",
+    "ee_jacobians",
+    "task_target",
+    "inverse_kinematics",
+    "straight_line_paths",
+    "sample_workspace",
+    "workspace_boundary",
+    "PathKnots",
+]
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def ee_positions(robot: Robot, x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """End-effector positions. ``x``: (..., nv) [rad | m] -> (..., 3) [m]."""
+    x = np.asarray(x, dtype=float)
+    flat = robot.to_configuration(x.reshape(-1, robot.nv))
+    out = np.empty((flat.shape[0], 3))
+    m, d, f = robot.model, robot.data, robot.ee_frame_id
+    for i in range(flat.shape[0]):
+        pin.forwardKinematics(m, d, flat[i])
+        out[i] = pin.updateFramePlacement(m, d, f).translation
+    return out.reshape(x.shape[:-1] + (3,))
+
+
+def ee_jacobians(robot: Robot, x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Translational end-effector Jacobians in world axes: (..., nv) -> (..., 3, nv) [m/rad]."""
+    x = np.asarray(x, dtype=float)
+    flat = robot.to_configuration(x.reshape(-1, robot.nv))
+    out = np.empty((flat.shape[0], 3, robot.nv))
+    m, d, f = robot.model, robot.data, robot.ee_frame_id
+    for i in range(flat.shape[0]):
+        out[i] = pin.computeFrameJacobian(m, d, flat[i], f, _LWA)[:3]
+    return out.reshape(x.shape[:-1] + (3, robot.nv))
+
+
+def ee_velocities(robot: Robot, x: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """End-effector linear velocities ``J(x) v``: (..., nv), (..., nv) -> (..., 3) [m/s]."""
+    J = ee_jacobians(robot, x)
+    return np.einsum("...ij,...j->...i", J, np.asarray(v, dtype=float))
+
+
+def task_target(robot: Robot, target: ArrayLike, name: str = "ee_target") -> NDArray[np.float64]:
+    """Validate an end-effector target and return it as a full (3,) world point [m].
+
+    A planar arm accepts its two task coordinates (e.g. ``(x, y)``); a 3-D
+    point must then lie in the arm's plane.
+    """
+    arr = np.asarray(target, dtype=float).ravel()
+    axes = robot.task_axes
+    if arr.size == len(axes) and arr.size < 3:
+        full = ee_positions(robot, robot.q0).copy()
+        full[list(axes)] = arr
+        arr = full
+    arr = as_float_array(name, arr, (3,), hint=f"give {len(axes)} or 3 coordinates in metres")
+    if len(axes) < 3:
+        plane = ee_positions(robot, robot.q0)
+        off = [i for i in range(3) if i not in axes]
+        gap = float(np.max(np.abs(arr[off] - plane[off])))
+        if gap > 1e-6:
+            raise UnreachableTargetError(
+                f"{name} {arr.tolist()} is {gap:.3g} m off the plane the planar arm moves in; "
+                f"give only the {'/'.join('xyz'[i] for i in axes)} coordinates"
+            )
+    return arr
+
+
+def inverse_kinematics(
+    robot: Robot,
+    target: ArrayLike,
+    *,
+    x_init: ArrayLike | None = None,
+    tol: float = 1e-10,
+    max_iter: int = 300,
+    damping: float = 1e-3,
+    restarts: int = 16,
+    seed: int = 0,
+) -> NDArray[np.float64]:
+    """Joint posture (nv,) [rad | m] whose end effector is at ``target`` [m].
+
+    Damped least squares (Levenberg-Marquardt) on the task axes, started from
+    ``x_init`` (default: ``robot.q0``), with every iterate projected into the
+    joint limits. If that start does not converge, up to ``restarts`` seeded
+    random postures within the limits are tried. Among redundant solutions the
+    one reached from ``x_init`` is returned (damped least squares takes
+    minimum-norm steps, so it stays close to the start posture); when restarts
+    are needed, the converged solution closest to ``x_init`` wins.
+
+    Raises :class:`UnreachableTargetError` when no posture within the limits
+    puts the end effector within ``tol`` metres of the target.
+    """
+    p_target = task_target(robot, target)
+    axes = list(robot.task_axes)
+    start = robot.q0 if x_init is None else robot.check_configuration("x_init", x_init)
+    lo, hi = robot.lower, robot.upper
+    flo, fhi = robot.finite_limits()
+    rng = np.random.default_rng(seed)
+    m, d, f = robot.model, robot.data, robot.ee_frame_id
+
+    def solve_from(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
+        x = x.copy()
+        lam2 = damping**2
+        err = np.inf
+        for _ in range(max_iter):
+            q = robot.to_configuration(x)
+            J = pin.computeFrameJacobian(m, d, q, f, _LWA)[axes, :]
+            pin.updateFramePlacement(m, d, f)
+            e = p_target[axes] - d.oMf[f].translation[axes]
+            err = float(np.linalg.norm(e))
+            if err < tol:
+                break
+            JJt = J @ J.T + lam2 * np.eye(len(axes))
+            x = np.clip(x + J.T @ np.linalg.solve(JJt, e), lo, hi)
+        return x, err
+
+    best: tuple[NDArray[np.float64], float] | None = None
+    x, err = solve_from(start)
+    if err < tol:
+        return x
+    closest = err
+    for _ in range(restarts):
+        x, err = solve_from(flo + (fhi - flo) * rng.random(robot.nv))
+        closest = min(closest, err)
+        if err < tol:
+            dist = float(np.linalg.norm(robot.difference(x, start)))
+            if best is None or dist < best[1]:
+                best = (x, dist)
+    if best is None:
+        raise UnreachableTargetError(
+            f"end-effector target {np.round(p_target, 6).tolist()} m is out of reach of "
+            f"'{robot.source}' within its joint limits (closest approach {closest:.3g} m); "
+            "pick a target inside the workspace"
+        )
+    return best[0]
+
+
+# ---------------------------------------------------------------------- paths
+@dataclass(frozen=True)
+class PathKnots:
+    """Joint-space samples of straight end-effector paths, parametrised by s ∈ [0, 1].
+
+    ``x``, ``dx``, ``ddx``: (K, S+1, nv) joint coordinates and their first and
+    second derivatives with respect to the path parameter ``s`` (knots at
+    ``s = linspace(0, 1, S+1)``). ``ok``: (K,) True where the path stayed inside
+    the joint limits, away from singularities and on the straight line.
+    """
+
+    s: NDArray[np.float64]
+    x: NDArray[np.float64]
+    dx: NDArray[np.float64]
+    ddx: NDArray[np.float64]
+    ok: NDArray[np.bool_]
+    p_start: NDArray[np.float64]
+    p_end: NDArray[np.float64]
+
+
+def straight_line_paths(
+    robot: Robot,
+    x_start: NDArray[np.float64],
+    p_targets: NDArray[np.float64],
+    *,
+    n_knots: int = 100,
+    min_conditioning: float = 0.1,
+    tol: float = 1e-6,
+) -> PathKnots:
+    """Follow straight end-effector lines from ``x_start`` to each of ``p_targets``.
+
+    The path is ``p(s) = p0 + s (p_k - p0)``. It is resolved at the
+    acceleration level in ``s``: ``x'' = J⁺ (p'' - J̇ x') `` (plus a stabilising
+    feedback on the task error, and damping of self-motion for redundant arms),
+    integrated with RK4 on ``n_knots`` steps for all K paths in lockstep. The
+    Jacobian and ``J̇ x'`` are Pinocchio's analytic ones, so ``x'`` and ``x''``
+    are exact derivatives of the integrated path, not finite differences.
+
+    ``x_start``: (nv,) [rad | m]; ``p_targets``: (K, 3) [m].
+    A path is flagged not ``ok`` if it leaves the joint limits, if the task
+    Jacobian's singular value ratio drops below ``min_conditioning``, or if the
+    hand strays more than ``tol`` metres from the line.
+    """
+    axes = list(robot.task_axes)
+    m_dim = len(axes)
+    K = p_targets.shape[0]
+    nv = robot.nv
+    m, d, f = robot.model, robot.data, robot.ee_frame_id
+    p0 = ee_positions(robot, x_start)
+    delta = p_targets - p0  # (K, 3): p'(s)
+    kp, kd, kn = 400.0, 40.0, 20.0
+    zeros = np.zeros(nv)
+    conditioning = np.full(K, np.inf)
+    worst_dev = np.zeros(K)
+
+    Jb = np.empty((K, m_dim, nv))
+    jdot = np.empty((K, m_dim))
+    pb = np.empty((K, m_dim))
+    eye = np.eye(nv)
+
+    def accel(s: float, X: NDArray[np.float64], DX: NDArray[np.float64], track: bool) -> NDArray[np.float64]:
+        # Pinocchio per path (analytic J and J̇x'), then the linear algebra batched over K.
+        Q = robot.to_configuration(X)
+        for k in range(K):
+            pin.forwardKinematics(m, d, Q[k], DX[k], zeros)
+            jdot[k] = pin.getFrameClassicalAcceleration(m, d, f, _LWA).linear[axes]
+            pb[k] = pin.updateFramePlacement(m, d, f).translation[axes]
+            Jb[k] = pin.computeFrameJacobian(m, d, Q[k], f, _LWA)[axes, :]
+        JJt = Jb @ Jb.transpose(0, 2, 1)
+        Jp = np.linalg.solve(JJt, Jb).transpose(0, 2, 1)  # (K, nv, m) right pseudo-inverse
+        e_p = p0[axes] + s * delta[:, axes] - pb
+        e_v = delta[:, axes] - np.einsum("kij,kj->ki", Jb, DX)
+        acc = np.einsum("kij,kj->ki", Jp, kp * e_p + kd * e_v - jdot)
+        if nv > m_dim:
+            null = eye - Jp @ Jb
+            acc -= kn * np.einsum("kij,kj->ki", null, DX)
+        if track:
+            sv = np.linalg.svd(Jb, compute_uv=False)
+            np.minimum(conditioning, sv[:, -1] / sv[:, 0], out=conditioning)
+            np.maximum(worst_dev, np.linalg.norm(e_p, axis=1), out=worst_dev)
+        return acc
+
+    S = n_knots
+    s_grid = np.linspace(0.0, 1.0, S + 1)
+    h = 1.0 / S
+    X = np.empty((K, S + 1, nv))
+    DX = np.empty_like(X)
+    DDX = np.empty_like(X)
+    X[:, 0] = x_start
+    # Initial s-velocity: x'(0) = J⁺ p'(0).
+    J0 = ee_jacobians(robot, x_start)[axes, :]
+    DX[:, 0] = (np.linalg.pinv(J0) @ delta[:, axes].T).T
+    x, dx = X[:, 0].copy(), DX[:, 0].copy()
+    a1 = accel(0.0, x, dx, True)
+    for i in range(S):
+        s = s_grid[i]
+        DDX[:, i] = a1
+        a2 = accel(s + h / 2, x + h / 2 * dx, dx + h / 2 * a1, False)
+        dx2 = dx + h / 2 * a1
+        a3 = accel(s + h / 2, x + h / 2 * dx2, dx + h / 2 * a2, False)
+        dx3 = dx + h / 2 * a2
+        a4 = accel(s + h, x + h * dx3, dx + h * a3, False)
+        dx4 = dx + h * a3
+        x = x + h / 6 * (dx + 2 * dx2 + 2 * dx3 + dx4)
+        dx = dx + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+        X[:, i + 1], DX[:, i + 1] = x, dx
+        a1 = accel(s + h, x, dx, True)
+    DDX[:, S] = a1
+    inside = np.all((X >= robot.lower - 1e-9) & (X <= robot.upper + 1e-9), axis=(1, 2))
+    ok = inside & (conditioning >= min_conditioning) & (worst_dev <= tol)
+    return PathKnots(s_grid, X, DX, DDX, ok, p0, p_targets)
+
+
+# ------------------------------------------------------------------ workspace
+def sample_workspace(robot: Robot, n: int, *, seed: int = 0, margin: float = 0.0) -> NDArray[np.float64]:
+    """``n`` postures spread over the joint limits: (n, nv) [rad | m].
+
+    A scrambled Halton sequence (seeded) fills the limit box shrunk by
+    ``margin`` (a fraction of each joint's range on both sides); unbounded
+    joints span ``q0 ± π``. Their end-effector images cover the reachable
+    workspace within the joint limits.
+    """
+    from scipy.stats import qmc
+
+    if n < 1:
+        raise InvalidInputError(f"number of workspace samples must be >= 1, got {n}")
+    lo, hi = robot.finite_limits()
+    span = hi - lo
+    lo, hi = lo + margin * span, hi - margin * span
+    u = qmc.Halton(d=robot.nv, scramble=True, seed=seed).random(n)
+    return lo + (hi - lo) * u
+
+
+def workspace_boundary(robot: Robot, n_per_edge: int = 200) -> NDArray[np.float64]:
+    """Closed outline of a 2-joint planar arm's workspace: (M, 3) [m].
+
+    The image of the boundary of the joint-limit rectangle. For arms with
+    other than two joints this returns the convex hull of sampled end-effector
+    positions on the task plane (or raises for 3-D arms).
+    """
+    lo, hi = robot.finite_limits()
+    if robot.nv == 2:
+        t = np.linspace(0.0, 1.0, n_per_edge)
+        a = lo[0] + (hi[0] - lo[0]) * t
+        b = lo[1] + (hi[1] - lo[1]) * t
+        edges = [
+            np.stack([a, np.full_like(a, lo[1])], 1),
+            np.stack([np.full_like(b, hi[0]), b], 1),
+            np.stack([a[::-1], np.full_like(a, hi[1])], 1),
+            np.stack([np.full_like(b, lo[0]), b[::-1]], 1),
+        ]
+        return ee_positions(robot, np.concatenate(edges))
+    if not robot.is_planar:
+        raise InvalidInputError("workspace_boundary is only defined for planar arms")
+    from scipy.spatial import ConvexHull
+
+    pts = ee_positions(robot, sample_workspace(robot, 4096))
+    axes = list(robot.task_axes)
+    hull = ConvexHull(pts[:, axes])
+    idx = np.append(hull.vertices, hull.vertices[0])
+    return pts[idx]

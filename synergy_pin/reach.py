@@ -1,0 +1,102 @@
+"""Numerical kernels of the reach solver (arrays in, arrays out).
+
+Notation: K dynamic responses θ_k with velocities θ̇_k and accelerations θ̈_k,
+sampled on N+1 points, each (K, N+1, nv); synergies φ_k = D(θ_k), (K, N+1, nv);
+M tasks at once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+__all__ = [
+    "constraint_matrix",
+    "Interpolator",
+    "Projector",
+    "combine",
+]
+
+
+def constraint_matrix(theta_q: NDArray[np.float64], theta_v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Boundary constraints of Θa: (4 nv, K) rows θ(0), θ̇(0), θ(T), θ̇(T)."""
+    return np.concatenate(
+        [theta_q[:, 0].T, theta_v[:, 0].T, theta_q[:, -1].T, theta_v[:, -1].T], axis=0
+    )
+
+
+@dataclass(frozen=True)
+class Interpolator:
+    """Minimum-norm least-squares combinators ``a`` meeting the boundary constraints.
+
+    ``pinv``: (K, 4 nv) pseudo-inverse of :func:`constraint_matrix`.
+    """
+
+    C: NDArray[np.float64]
+    pinv: NDArray[np.float64]
+
+    @classmethod
+    def build(cls, theta_q: NDArray[np.float64], theta_v: NDArray[np.float64]) -> "Interpolator":
+        C = constraint_matrix(theta_q, theta_v)
+        return cls(C, scipy.linalg.pinv(C))
+
+    def solve(self, q0: NDArray[np.float64], q_targets: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``a`` (M, K) for tasks q0 -> q_targets (M, nv), at rest at both ends."""
+        M, nv = q_targets.shape
+        rhs = np.zeros((4 * nv, M))
+        rhs[:nv] = q0[:, None]
+        rhs[2 * nv : 3 * nv] = q_targets.T
+        return (self.pinv @ rhs).T
+
+
+def combine(a: NDArray[np.float64], theta: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Θa: (M, K) combinators times (K, ...) responses -> (M, ...)."""
+    K = theta.shape[0]
+    return (a @ theta.reshape(K, -1)).reshape((a.shape[0],) + theta.shape[1:])
+
+
+@dataclass(frozen=True)
+class Projector:
+    """Least-squares projection of torques onto span(Φ) in the L2([0, T]) norm.
+
+    With trapezoidal weights w (N+1,), ``b = argmin ∫ ||ũ - Φb||² dt`` is an
+    ordinary least-squares problem on rows scaled by √w. We factor the scaled
+    Φ once by a thin SVD (singular values below ``rtol · s_max`` dropped).
+    """
+
+    sqrt_w: NDArray[np.float64]  # (N+1, 1)
+    U: NDArray[np.float64]  # (L, r), L = (N+1) nv
+    coef: NDArray[np.float64]  # (K, r): b = coef @ (U.T y)
+
+    @classmethod
+    def build(cls, phi: NDArray[np.float64], weights: NDArray[np.float64], rtol: float | None = None) -> "Projector":
+        K = phi.shape[0]
+        sqrt_w = np.sqrt(weights)[:, None]
+        A = (phi * sqrt_w).reshape(K, -1).T  # (L, K)
+        U, s, Vt = scipy.linalg.svd(A, full_matrices=False)
+        tol = (rtol if rtol is not None else max(A.shape) * np.finfo(float).eps) * (s[0] if s.size else 0.0)
+        r = int(np.sum(s > tol))
+        return cls(sqrt_w, np.ascontiguousarray(U[:, :r]), (Vt[:r].T / s[:r]))
+
+    def project(self, u: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``b`` (M, K) and ``err_P`` (M,) [N·m·s^½] for torques u (M, N+1, nv).
+
+        ``err_P = sqrt(∫ ||ũ - Φb||² dt)``. By orthogonality it equals
+        ``sqrt(||y||² - ||Uᵀy||²)``; that saves a second pass over U but cancels
+        when the residual is tiny, so residuals below 1e-4 of ||y|| are
+        recomputed explicitly as ``||y - U Uᵀ y||``.
+        """
+        M = u.shape[0]
+        y = (u * self.sqrt_w).reshape(M, -1)  # (M, L)
+        c = y @ self.U  # (M, r)
+        yy = np.einsum("ij,ij->i", y, y)
+        err2 = yy - np.einsum("ij,ij->i", c, c)
+        small = err2 < 1e-8 * yy
+        err = np.sqrt(np.maximum(err2, 0.0))
+        if np.any(small):
+            ys, cs = y[small], c[small]
+            err[small] = np.linalg.norm(ys - cs @ self.U.T, axis=1)
+        return c @ self.coef.T, err

@@ -1,0 +1,273 @@
+"""Exploration signals: the torque profiles whose responses form the full basis Θ0.
+
+Three sources, each returning a :class:`Signals` of torques (K, N+1, nv) [N·m]:
+
+- :func:`minimum_jerk` — the hand follows minimum-jerk straight paths from the
+  start posture to targets spread over the reachable workspace; the torques
+  are ``D`` of the joint trajectories;
+- :func:`lowpass_random` — uniformly random torques passed through a
+  zero-phase Butterworth low-pass filter;
+- :func:`from_file` — a user-supplied ``.npy`` array.
+
+For arms that feel gravity, the generated torques are offsets around the
+torque that holds the arm still at ``q0`` (``minimum_jerk`` gets this for free
+from ``D``), so the responses stay near the workspace.
+Every random draw goes through ``seed``.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.interpolate import BPoly
+from scipy.signal import butter, sosfiltfilt
+
+from .dynamics import gravity_torque, inverse_dynamics, simulate
+from .exceptions import InvalidInputError
+from .kinematics import ee_positions, sample_workspace, straight_line_paths
+from .robot import Robot
+from .trajectory import time_grid
+from .validation import as_float_array, count, positive
+
+__all__ = ["Signals", "minimum_jerk", "lowpass_random", "from_file", "minimum_jerk_profile"]
+
+
+@dataclass(frozen=True)
+class Signals:
+    """A batch of exploration torques and how they were made.
+
+    ``torques``: (K, N+1, nv) [N·m | N] on the uniform grid over [0, duration].
+    ``kind``: ``"minimum-jerk"``, ``"random"`` or ``"file"``.
+    ``params``: the generator's parameters (JSON-friendly), seed included.
+    ``targets``: (K, 3) hand targets [m] for minimum-jerk signals, else ``None``.
+    """
+
+    torques: NDArray[np.float64]
+    kind: str
+    duration: float
+    params: dict[str, Any] = field(default_factory=dict)
+    targets: NDArray[np.float64] | None = None
+
+    @property
+    def n_signals(self) -> int:
+        return int(self.torques.shape[0])
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.torques.shape[1] - 1)
+
+
+def minimum_jerk_profile(t: NDArray[np.float64], duration: float) -> tuple[NDArray[np.float64], ...]:
+    """Minimum-jerk timing ``s(t) = 10τ³ - 15τ⁴ + 6τ⁵``, τ = t/T, with ṡ [1/s] and s̈ [1/s²]."""
+    tau = t / duration
+    s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
+    ds = 30.0 * tau**2 * (1.0 - tau) ** 2 / duration
+    dds = 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * tau**2) / duration**2
+    return s, ds, dds
+
+
+def _check_common(robot: Robot, n_signals: int, duration: float, n_steps: int, q0: ArrayLike | None) -> tuple[int, float, int, NDArray[np.float64]]:
+    K = count("number of signals", n_signals, 1)
+    T = positive("duration", duration)
+    N = count("n_steps", n_steps, 2)
+    x0 = robot.q0 if q0 is None else robot.check_configuration("q0", q0)
+    return K, T, N, x0
+
+
+def minimum_jerk(
+    robot: Robot,
+    n_signals: int = 100,
+    *,
+    q0: ArrayLike | None = None,
+    duration: float = 1.0,
+    n_steps: int = 1000,
+    seed: int = 0,
+    margin: float = 0.05,
+    min_distance: float = 0.02,
+    n_knots: int = 100,
+) -> Signals:
+    """Torques that move the hand along minimum-jerk straight lines.
+
+    Targets are the hand positions of postures drawn from a scrambled Halton
+    sequence (``seed``) over the joint limits shrunk by ``margin`` (fraction of
+    each range), at least ``min_distance`` [m] from the start. A target is kept
+    only if the straight path to it stays inside the joint limits and away from
+    singularities (see :func:`~synergy_pin.kinematics.straight_line_paths`);
+    more are drawn until ``n_signals`` are found.
+
+    The joint path ``x(s)`` is integrated with Pinocchio's analytic Jacobians
+    and interpolated between knots by quintic Hermite polynomials through
+    ``x, x', x''``; the time law ``s(t)`` is minimum jerk, so
+    ``ẋ = x'(s) ṡ`` and ``ẍ = x''(s) ṡ² + x'(s) s̈`` are exact derivatives.
+    The torques are ``D(x)``.
+    """
+    K, T, N, x0 = _check_common(robot, n_signals, duration, n_steps, q0)
+    p0 = ee_positions(robot, x0)
+    chosen_x: list[NDArray[np.float64]] = []
+    chosen_dx: list[NDArray[np.float64]] = []
+    chosen_ddx: list[NDArray[np.float64]] = []
+    targets: list[NDArray[np.float64]] = []
+    s_knots = None
+    drawn = 0
+    for attempt in range(8):
+        need = K - len(targets)
+        n_cand = max(16, int(1.6 * need) + 8)
+        xs = sample_workspace(robot, n_cand, seed=seed + 7919 * attempt, margin=margin)
+        p = ee_positions(robot, xs)
+        p = p[np.linalg.norm(p - p0, axis=1) >= min_distance]
+        drawn += p.shape[0]
+        if p.shape[0] == 0:
+            continue
+        knots = straight_line_paths(robot, x0, p, n_knots=n_knots)
+        s_knots = knots.s
+        for k in np.flatnonzero(knots.ok)[:need]:
+            chosen_x.append(knots.x[k])
+            chosen_dx.append(knots.dx[k])
+            chosen_ddx.append(knots.ddx[k])
+            targets.append(p[k])
+        if len(targets) >= K:
+            break
+    if len(targets) < K:
+        raise InvalidInputError(
+            f"found only {len(targets)} valid minimum-jerk paths out of {drawn} candidates "
+            f"(wanted {K}); the start posture may be too close to a joint limit or singularity"
+        )
+    assert s_knots is not None
+    X = np.stack(chosen_x)  # (K, S+1, nv)
+    nv = robot.nv
+    # BPoly wants (knots, derivative order, values): values are the K*nv joint paths.
+    yi = np.stack([X, np.stack(chosen_dx), np.stack(chosen_ddx)], axis=2)  # (K, S+1, 3, nv)
+    yi = yi.transpose(1, 2, 0, 3).reshape(len(s_knots), 3, K * nv)
+    path = BPoly.from_derivatives(s_knots, yi)
+    t = time_grid(T, N)
+    s, ds, dds = minimum_jerk_profile(t, T)
+    s = np.clip(s, 0.0, 1.0)
+    x = path(s).reshape(N + 1, K, nv)
+    xp = path.derivative(1)(s).reshape(N + 1, K, nv)
+    xpp = path.derivative(2)(s).reshape(N + 1, K, nv)
+    v = xp * ds[:, None, None]
+    a = xpp * (ds**2)[:, None, None] + xp * dds[:, None, None]
+    x, v, a = (np.ascontiguousarray(y.transpose(1, 0, 2)) for y in (x, v, a))
+    torques = inverse_dynamics(robot, x, v, a)
+    params = {
+        "n_signals": K,
+        "duration": T,
+        "n_steps": N,
+        "seed": int(seed),
+        "margin": float(margin),
+        "min_distance": float(min_distance),
+        "n_knots": int(n_knots),
+        "q0": x0.tolist(),
+    }
+    return Signals(torques, "minimum-jerk", T, params, np.stack(targets))
+
+
+def lowpass_random(
+    robot: Robot,
+    n_signals: int = 90,
+    *,
+    q0: ArrayLike | None = None,
+    duration: float = 1.0,
+    n_steps: int = 1000,
+    seed: int = 0,
+    cutoff: float = 2.0,
+    order: int = 4,
+    amplitude: ArrayLike | None = None,
+    excursion: float = 0.5,
+    within_limits: bool = True,
+) -> Signals:
+    """Low-passed uniformly random torques around the holding torque at ``q0``.
+
+    Each signal is ``g(q0) + A ⊙ w(t)`` where ``w`` is white noise drawn
+    uniformly in [-1, 1] (``seed``), filtered forwards and backwards (zero phase,
+    ``scipy.signal.sosfiltfilt``) by an ``order``-th order Butterworth low-pass
+    with ``cutoff`` [Hz], and scaled so each joint's peak is 1.
+
+    ``amplitude`` (scalar or (nv,)) [N·m | N] is the peak torque per joint.
+    By default it is set from the body: ``A_j = excursion · 2 d_j M_jj(q0) / T²``
+    with ``d_j`` the distance from ``q0`` to joint j's nearest limit, the torque
+    that would move joint j alone by ``excursion · d_j`` in time T.
+    With ``within_limits`` (default), signals whose response leaves the joint
+    limits are redrawn, so every dynamic response stays in the workspace.
+    """
+    import pinocchio as pin
+
+    K, T, N, x0 = _check_common(robot, n_signals, duration, n_steps, q0)
+    fc = positive("cutoff", cutoff)
+    fs = N / T
+    if fc >= fs / 2:
+        raise InvalidInputError(f"cutoff {fc} Hz must be below the Nyquist frequency {fs / 2:g} Hz of the grid")
+    nv = robot.nv
+    if amplitude is None:
+        positive("excursion", excursion)
+        M = pin.crba(robot.model, robot.data, robot.to_configuration(x0))
+        lo, hi = robot.finite_limits()
+        dist = np.minimum(x0 - lo, hi - x0)
+        dist = np.where(dist > 1e-6, dist, 0.5 * (hi - lo))
+        amp = excursion * 2.0 * dist * np.diag(M) / T**2
+    else:
+        amp = np.broadcast_to(np.asarray(amplitude, dtype=float), (nv,)).copy()
+        for j, a in enumerate(amp):
+            positive(f"amplitude[{j}]", a)
+    sos = butter(count("order", order, 1), fc, fs=fs, output="sos")
+    hold = gravity_torque(robot, x0)
+    rng = np.random.default_rng(seed)
+
+    def draw(n: int) -> NDArray[np.float64]:
+        w = sosfiltfilt(sos, rng.uniform(-1.0, 1.0, (n, N + 1, nv)), axis=1)
+        w /= np.max(np.abs(w), axis=1, keepdims=True)
+        return hold + amp * w
+
+    torques = draw(K)
+    redrawn = 0
+    if within_limits:
+        for _ in range(50):
+            tr = simulate(robot, torques, x0, T)
+            out = ~np.all((tr.q >= robot.lower) & (tr.q <= robot.upper), axis=(1, 2))
+            if not out.any():
+                break
+            redrawn += int(out.sum())
+            torques[out] = draw(int(out.sum()))
+        else:
+            raise InvalidInputError(
+                "random responses keep leaving the joint limits; lower the amplitude or excursion"
+            )
+    params = {
+        "n_signals": K,
+        "duration": T,
+        "n_steps": N,
+        "seed": int(seed),
+        "cutoff_hz": fc,
+        "order": int(order),
+        "amplitude": amp.tolist(),
+        "excursion": float(excursion),
+        "within_limits": bool(within_limits),
+        "redrawn": redrawn,
+        "q0": x0.tolist(),
+    }
+    return Signals(torques, "random", T, params)
+
+
+def from_file(robot: Robot, path: str | os.PathLike[str], *, duration: float = 1.0) -> Signals:
+    """Torques from a ``.npy`` file of shape (K, N+1, nv) [N·m | N], read with ``allow_pickle=False``."""
+    p = os.fspath(path)
+    try:
+        arr = np.load(p, allow_pickle=False)
+    except FileNotFoundError:
+        raise InvalidInputError(f"signals file '{p}' does not exist") from None
+    except (ValueError, OSError) as exc:
+        raise InvalidInputError(f"signals file '{p}' is not a readable .npy array: {exc}") from None
+    if not isinstance(arr, np.ndarray):
+        raise InvalidInputError(f"signals file '{p}' must hold one array (a .npy file), not an archive")
+    torques = as_float_array(
+        f"signals file '{p}'", arr, (None, None, robot.nv), hint=f"expected (K, N+1, {robot.nv}) torques"
+    )
+    if torques.shape[0] == 0:
+        raise InvalidInputError(f"signals file '{p}' holds no signals")
+    count("number of time steps in the signals file", torques.shape[1] - 1, 2)
+    T = positive("duration", duration)
+    return Signals(torques, "file", T, {"path": os.path.abspath(p), "n_signals": int(torques.shape[0]), "duration": T, "n_steps": int(torques.shape[1] - 1)})
