@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .exceptions import InvalidInputError
 from .robot import Robot
-from .trajectory import Trajectory, time_grid
+from .trajectory import Trajectory, midpoint_samples, time_grid
 from .validation import as_float_array, count, positive
 
 __all__ = ["inverse_dynamics", "forward_dynamics", "simulate", "gravity_torque"]
@@ -89,8 +89,12 @@ def simulate(
     ----------
     torques:
         (K, N+1, nv) [N·m | N], sampled on the uniform grid ``t_n = n T / N``.
-        Between samples the torque is interpolated **linearly**: RK4's midpoint
-        stages use the mean of the two neighbouring samples.
+        Between samples the torque follows the **cubic** through the four
+        nearest samples: RK4's midpoint stages use
+        ``(-u[n-1] + 9 u[n] + 9 u[n+1] - u[n+2]) / 16`` (one-sided cubics in the
+        first and last step; see :func:`~synergy_pin.trajectory.midpoint_samples`).
+        This keeps RK4 fourth-order for smooth torques, so simulating ``D(θ)``
+        gives back ``θ`` to O(h⁴); linear interpolation would cost two orders.
     q0:
         (nv,) start posture [rad | m]; default ``robot.q0``. The arm starts at rest
         unless ``v0`` (nv,) or (K, nv) is given.
@@ -134,7 +138,7 @@ def simulate(
         [[1.0, h, h2 / 6, h2 / 6, h2 / 6, 0.0], [0.0, 1.0, h / 6, h / 3, h / 3, h / 6]]
     )
     ut = np.ascontiguousarray(u.transpose(1, 0, 2))  # (N+1, K, nv) torque samples
-    ut_mid = 0.5 * (ut[1:] + ut[:-1])  # (N, K, nv) linear interpolation at midpoints
+    ut_mid = midpoint_samples(ut)  # (N, K, nv) cubic interpolation at midpoints
     hist = np.empty((n1, 3, K, nv))  # x, v, a at each sample
     Z = np.empty((6, K, nv))
     Znext = np.empty((6, K, nv))

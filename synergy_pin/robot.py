@@ -408,7 +408,9 @@ def _build_from_urdf(path: str, package_dirs: list[str]) -> tuple[pin.Model, Any
 
 def _load_erd(name: str) -> tuple[pin.Model, Any, NDArray[np.float64], str | None, list[str]]:
     try:
-        from example_robot_data import robots_loader
+        with warnings.catch_warnings():  # its hppfcl/pinocchio deprecation notices are not the user's concern
+            warnings.simplefilter("ignore", DeprecationWarning)
+            from example_robot_data import robots_loader
     except ImportError:  # pragma: no cover - dependency is declared
         raise RobotLoadError("example-robot-data is not installed; pip install example-robot-data") from None
     if name not in robots_loader.ROBOTS:
@@ -419,7 +421,9 @@ def _load_erd(name: str) -> tuple[pin.Model, Any, NDArray[np.float64], str | Non
             f"(arms include {known})"
         )
     try:
-        loader = robots_loader.loader(name)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            loader = robots_loader.loader(name)
     except Exception as exc:
         raise RobotLoadError(f"example-robot-data could not load '{name}': {exc}") from None
     wrapper = loader.robot

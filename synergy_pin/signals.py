@@ -86,7 +86,7 @@ def minimum_jerk(
     duration: float = 1.0,
     n_steps: int = 1000,
     seed: int = 0,
-    margin: float = 0.05,
+    margin: float = 0.1,
     min_distance: float = 0.02,
     n_knots: int = 100,
 ) -> Signals:

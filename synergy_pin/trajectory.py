@@ -57,3 +57,24 @@ def trapezoid_weights(duration: float, n_steps: int) -> NDArray[np.float64]:
     w = np.full(n_steps + 1, duration / n_steps)
     w[[0, -1]] *= 0.5
     return w
+
+
+def midpoint_samples(u: NDArray[np.float64], axis: int = 0) -> NDArray[np.float64]:
+    """Values halfway between consecutive samples, by cubic interpolation: (N+1, ...) -> (N, ...).
+
+    Interior intervals use the 4-point Lagrange cubic
+    ``(-u[n-1] + 9 u[n] + 9 u[n+1] - u[n+2]) / 16``; the first and last use the
+    one-sided cubic through their 4 nearest samples. Exact for cubics, so a
+    smooth signal's midpoints are accurate to O(h⁴) (linear interpolation
+    would give O(h²)). Fewer than 4 samples fall back to the mean.
+    """
+    x = np.moveaxis(np.asarray(u, dtype=float), axis, 0)
+    n1 = x.shape[0]
+    if n1 < 4:
+        mid = 0.5 * (x[1:] + x[:-1])
+        return np.moveaxis(mid, 0, axis)
+    mid = np.empty((n1 - 1,) + x.shape[1:])
+    mid[1:-1] = (9.0 * (x[1:-2] + x[2:-1]) - (x[:-3] + x[3:])) / 16.0
+    mid[0] = (5.0 * x[0] + 15.0 * x[1] - 5.0 * x[2] + x[3]) / 16.0
+    mid[-1] = (5.0 * x[-1] + 15.0 * x[-2] - 5.0 * x[-3] + x[-4]) / 16.0
+    return np.moveaxis(mid, 0, axis)
