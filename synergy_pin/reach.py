@@ -18,44 +18,58 @@ __all__ = [
     "Interpolator",
     "Projector",
     "combine",
+    "combine_about",
 ]
 
 
-def constraint_matrix(theta_q: NDArray[np.float64], theta_v: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Boundary constraints of Θa: (4 nv, K) rows θ(0), θ̇(0), θ(T), θ̇(T)."""
-    return np.concatenate(
-        [theta_q[:, 0].T, theta_v[:, 0].T, theta_q[:, -1].T, theta_v[:, -1].T], axis=0
-    )
+def constraint_matrix(
+    theta_q: NDArray[np.float64], theta_v: NDArray[np.float64], q0: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Boundary constraints of the interpolant: (4 nv, K) rows θ(0)-q0, θ̇(0), θ(T)-q0, θ̇(T)."""
+    dq = theta_q[:, [0, -1]] - q0  # (K, 2, nv)
+    return np.concatenate([dq[:, 0].T, theta_v[:, 0].T, dq[:, 1].T, theta_v[:, -1].T], axis=0)
 
 
 @dataclass(frozen=True)
 class Interpolator:
     """Minimum-norm least-squares combinators ``a`` meeting the boundary constraints.
 
-    ``pinv``: (K, 4 nv) pseudo-inverse of :func:`constraint_matrix`.
+    Responses are combined as displacements from the start posture,
+    ``q(t) = q0 + Σ_k a_k (θ_k(t) - q0)``: the paper's Θa written in joint
+    coordinates centred at q0. In raw coordinates the start constraint
+    ``Σ_k a_k θ_k(0) = q0`` reads ``(Σa - 1) q0 = 0``: it forces Σa = 1 when
+    q0 ≠ 0 and nothing when q0 = 0, so the minimum-norm ``a`` (and every error)
+    would jump with where the URDF puts each joint's zero. Centred coordinates
+    give the same answer for every description of the same body.
+
+    ``C``: (4 nv, K) from :func:`constraint_matrix`; ``pinv``: (K, 4 nv) its pseudo-inverse.
     """
 
     C: NDArray[np.float64]
     pinv: NDArray[np.float64]
 
     @classmethod
-    def build(cls, theta_q: NDArray[np.float64], theta_v: NDArray[np.float64]) -> "Interpolator":
-        C = constraint_matrix(theta_q, theta_v)
+    def build(cls, theta_q: NDArray[np.float64], theta_v: NDArray[np.float64], q0: NDArray[np.float64]) -> "Interpolator":
+        C = constraint_matrix(theta_q, theta_v, q0)
         return cls(C, scipy.linalg.pinv(C))
 
-    def solve(self, q0: NDArray[np.float64], q_targets: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``a`` (M, K) for tasks q0 -> q_targets (M, nv), at rest at both ends."""
-        M, nv = q_targets.shape
+    def solve(self, displacements: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``a`` (M, K) for tasks moving by ``displacements`` qT - q0 (M, nv), at rest at both ends."""
+        M, nv = displacements.shape
         rhs = np.zeros((4 * nv, M))
-        rhs[:nv] = q0[:, None]
-        rhs[2 * nv : 3 * nv] = q_targets.T
+        rhs[2 * nv : 3 * nv] = displacements.T
         return (self.pinv @ rhs).T
 
 
 def combine(a: NDArray[np.float64], theta: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Θa: (M, K) combinators times (K, ...) responses -> (M, ...)."""
+    """Σ_k a_k θ_k: (M, K) combinators times (K, ...) responses -> (M, ...)."""
     K = theta.shape[0]
     return (a @ theta.reshape(K, -1)).reshape((a.shape[0],) + theta.shape[1:])
+
+
+def combine_about(a: NDArray[np.float64], theta_q: NDArray[np.float64], q0: NDArray[np.float64]) -> NDArray[np.float64]:
+    """q0 + Σ_k a_k (θ_k - q0) without forming θ - q0: (M, K), (K, N+1, nv) -> (M, N+1, nv)."""
+    return combine(a, theta_q) + (1.0 - a.sum(axis=1))[:, None, None] * q0
 
 
 @dataclass(frozen=True)

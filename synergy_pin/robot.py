@@ -110,6 +110,7 @@ class Robot:
     - ``q0``: (nv,) default start posture in joint coordinates [rad | m];
     - ``lower`` / ``upper``: (nv,) joint limits [rad | m] (``±inf`` when unbounded);
     - ``angular``: (nv,) True where the coordinate is an angle (differences wrap);
+    - ``continuous``: (nv,) True for unbounded (``continuous``) joints;
     - ``task_axes``: world axes (0=x, 1=y, 2=z) along which the end effector can move;
     - ``source``: how the robot was named when loaded (path or example-robot-data name).
     """
@@ -244,6 +245,8 @@ class Robot:
         self.lower: NDArray[np.float64] = lo
         self.upper: NDArray[np.float64] = hi
         self.angular: NDArray[np.bool_] = _angular_mask(self.model)
+        self.continuous: NDArray[np.bool_] = np.zeros(self.model.nv, dtype=bool)
+        self.continuous[self._chart.cont_v] = True
         self.damping: NDArray[np.float64] = np.array(self.model.damping, dtype=float).copy()
         self.task_axes: tuple[int, ...] = self._find_task_axes()
         self._fingerprint: str | None = None

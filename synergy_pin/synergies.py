@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 from .dynamics import inverse_dynamics, simulate
 from .exceptions import InvalidInputError, UnreachableTargetError
 from .kinematics import ee_positions, ee_velocities, inverse_kinematics
-from .reach import Interpolator, Projector, combine
+from .reach import Interpolator, Projector, combine, combine_about
 from .robot import Robot
 from .signals import Signals
 from .trajectory import Trajectory, trapezoid_weights
@@ -171,7 +171,7 @@ class SynergySet:
     def _solver(self) -> tuple[Interpolator, Projector]:
         """Factorisations reused by every solve, built on first use."""
         if self._interp is None or self._proj is None:
-            self._interp = Interpolator.build(self.theta.q, self.theta.v)
+            self._interp = Interpolator.build(self.theta.q, self.theta.v, self.q0)
             self._proj = Projector.build(self.phi, trapezoid_weights(self.duration, self.n_steps))
         return self._interp, self._proj
 
@@ -273,17 +273,28 @@ class SynergySet:
                 parts[k].append(res[k])
         return {k: np.concatenate(v) for k, v in parts.items()}
 
+    def interpolate(self, q_targets: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+        """Step 1: combinators ``a`` (M, K) and the interpolant with exact derivatives.
+
+        Returns ``a`` and ``q``, ``v``, ``acc`` (M, N+1, nv) for joint targets (M, nv).
+        Continuous joints move the short way round to their target angle.
+        """
+        interp, _ = self._solver()
+        disp = np.asarray(q_targets, dtype=float) - self.q0
+        cont = self.robot.continuous
+        if np.any(cont):
+            disp[:, cont] = self.robot.difference(q_targets, self.q0)[:, cont]
+        A = interp.solve(disp)
+        return A, combine_about(A, self.theta.q, self.q0), combine(A, self.theta.v), combine(A, self.theta.a)
+
     def _solve_arrays(self, qt: NDArray[np.float64], *, verify: bool, keep: bool) -> dict[str, NDArray[np.float64]]:
         """The four steps for M joint targets (M, nv), batched."""
         robot = self.robot
-        interp, proj = self._solver()
-        A = interp.solve(self.q0, qt)  # (M, K)
-        q = combine(A, self.theta.q)
-        v = combine(A, self.theta.v)
-        acc = combine(A, self.theta.a)
+        _, proj = self._solver()
+        A, q, v, acc = self.interpolate(qt)
         u_tilde = inverse_dynamics(robot, q, v, acc)
         B, err_p = proj.project(u_tilde)
-        d_end = robot.difference(qt, q[:, -1])
+        d_end = robot.difference(qt, q[:, -1])  # wrapped angles
         d_start = robot.difference(q[:, 0], self.q0)
         err_i = np.sqrt(
             np.sum(d_end**2, 1) + np.sum(v[:, -1] ** 2, 1) + np.sum(d_start**2, 1) + np.sum(v[:, 0] ** 2, 1)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import synergy_pin as sp
+import synergy_pin.robot
 from synergy_pin import signals
 from synergy_pin.kinematics import ee_positions, inverse_kinematics
 from synergy_pin.reproduce import table1
@@ -174,3 +175,29 @@ def test_cli_errors_are_one_line_exit_2(tmp_path: Path) -> None:
     lines = [ln for ln in proc.stderr.strip().splitlines() if ln]
     assert len(lines) == 1 and lines[0].startswith("synergy-pin: error:"), proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_solutions_do_not_depend_on_the_urdf_zero_angle(arm: sp.Robot, tmp_path: Path) -> None:
+    """Moving each joint's zero to the start posture (q0 becomes (0, 0)) is the same arm.
+
+    Combining raw responses would add the constraint Σa = 1 only when q0 != 0, so the
+    answer would jump between these two descriptions of one body.
+    """
+    c = [float(x) for x in arm.q0]
+    text = (sp.robot.MODELS_DIR / "planar_arm_2dof.urdf").read_text()
+    text = text.replace('<origin xyz="0 0 0" rpy="0 0 0"/>\n    <axis', f'<origin xyz="0 0 0" rpy="0 0 {c[0]!r}"/>\n    <axis', 1)
+    text = text.replace('<origin xyz="0.30 0 0" rpy="0 0 0"/>\n    <axis', f'<origin xyz="0.30 0 0" rpy="0 0 {c[1]!r}"/>\n    <axis', 1)
+    text = text.replace('lower="-0.5235987755982988" upper="2.356194490192345"',
+                        f'lower="{-np.pi / 6 - c[0]!r}" upper="{3 * np.pi / 4 - c[0]!r}"')
+    text = text.replace('lower="0" upper="2.6179938779914944"', f'lower="{-c[1]!r}" upper="{5 * np.pi / 6 - c[1]!r}"')
+    p = tmp_path / "rezeroed.urdf"
+    p.write_text(text)
+    rezeroed = sp.Robot.load(p, end_effector="hand", q0=[0.0, 0.0])
+    u = signals.lowpass_random(arm, 20, seed=3).torques
+    a = SynergySet.explore(arm, u)
+    b = SynergySet.explore(rezeroed, u)
+    targets = circle_targets(arm, 5, 0.1)
+    np.testing.assert_allclose(circle_targets(rezeroed, 5, 0.1), targets, atol=1e-12)
+    ea = a.evaluate(np.stack([inverse_kinematics(arm, t) for t in targets]))
+    eb = b.evaluate(np.stack([inverse_kinematics(rezeroed, t) for t in targets]))
+    np.testing.assert_allclose(eb["err_projection"], ea["err_projection"], rtol=1e-6)
