@@ -576,7 +576,7 @@ def bench_reach(robot: Robot, mj_sig: signals.Signals, timing: Timing, rep: Repo
     qt2 = q_t[None]
 
     def fresh(s: SynergySet) -> Callable[[], Any]:
-        return lambda: SynergySet(robot, s.phi, s.theta, s.q0, s.duration)._solver()
+        return lambda: SynergySet(robot=robot, phi=s.phi, theta=s.theta, q0=s.q0, duration=s.duration)._solver()
 
     # Factorisations: one-off per set (the first solve builds them).
     fac = timing.run("factorisation", {"mj": Timed(fresh(syn)), "rnd": Timed(fresh(rnd))}, cap=2.0)
