@@ -12,6 +12,8 @@ on the robot's ``ModelPool`` (columns are samples).
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
@@ -22,6 +24,51 @@ from .trajectory import Trajectory, midpoint_samples, time_grid
 from .validation import as_float_array, count, positive
 
 __all__ = ["inverse_dynamics", "forward_dynamics", "simulate", "gravity_torque"]
+
+#: Below this many samples per call, one thread beats OpenMP's start-up cost.
+MIN_PARALLEL_BATCH = 64
+
+
+def threads_for(robot: Robot, batch: int) -> int:
+    """Threads for one batched call of ``batch`` samples."""
+    return robot.n_threads if batch >= MIN_PARALLEL_BATCH else 1
+
+
+class _ThreadChooser:
+    """Picks 1 or ``n`` OpenMP threads for a long run of small parallel calls.
+
+    A simulation makes 4 ``abaInParallel`` calls per step. On an idle machine
+    ``n`` threads are ~1.8x faster, but when another process holds a core,
+    every call waits for a descheduled thread and ``n`` threads become ~10x
+    *slower* than one. So every ``period`` steps we time ``trial`` steps with
+    each count and use the faster until the next check.
+    """
+
+    def __init__(self, n: int, period: int = 250, trial: int = 4) -> None:
+        self.n, self.period, self.trial = n, period, trial
+        self.current = n
+        self._t: dict[int, float] = {}
+        self._t0 = 0.0
+
+    def threads(self, step: int) -> int:
+        if self.n == 1:
+            return 1
+        phase = step % self.period
+        if phase == 0:
+            self._t0 = time.perf_counter()
+            return self.n
+        if phase == self.trial:
+            now = time.perf_counter()
+            self._t[self.n], self._t0 = now - self._t0, now
+            return 1
+        if phase == 2 * self.trial:
+            self._t[1] = time.perf_counter() - self._t0
+            self.current = self.n if self._t[self.n] <= self._t[1] else 1
+        if phase < self.trial:
+            return self.n
+        if phase < 2 * self.trial:
+            return 1
+        return self.current
 
 
 def _batch(robot: Robot, name: str, arr: ArrayLike) -> NDArray[np.float64]:
@@ -48,7 +95,7 @@ def inverse_dynamics(robot: Robot, q: ArrayLike, v: ArrayLike, a: ArrayLike) -> 
     A = np.ascontiguousarray(a.reshape(-1, robot.nv))
     tau = np.empty_like(V)
     # (B, n) C-contiguous arrays transposed are (n, B) column-major: no copies.
-    pin.rneaInParallel(robot.n_threads, robot.pool, Q.T, V.T, A.T, tau.T)
+    pin.rneaInParallel(threads_for(robot, Q.shape[0]), robot.pool, Q.T, V.T, A.T, tau.T)
     if robot.has_damping:
         tau += robot.damping * V
     return tau.reshape(shape)
@@ -64,7 +111,7 @@ def forward_dynamics(robot: Robot, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -
     if robot.has_damping:
         T = T - robot.damping * V
     acc = np.empty_like(V)
-    pin.abaInParallel(robot.n_threads, robot.pool, Q.T, V.T, T.T, acc.T)
+    pin.abaInParallel(threads_for(robot, Q.shape[0]), robot.pool, Q.T, V.T, T.T, acc.T)
     return acc.reshape(shape)
 
 
@@ -103,7 +150,8 @@ def simulate(
 
     Returns a :class:`Trajectory` whose ``a`` is ABA evaluated at each sample
     (so ``D(q, v, a) = torques`` holds to round-off at every sample).
-    Each RK4 stage is one ``abaInParallel`` call over all K signals.
+    Each RK4 stage is one ``abaInParallel`` call over all K signals; the
+    thread count adapts to the machine's load (see :class:`_ThreadChooser`).
     """
     u = as_float_array("torques", torques, (None, None, robot.nv), hint="expected (K, N+1, nv)")
     K, n1, nv = u.shape
@@ -146,7 +194,8 @@ def simulate(
     tau = np.empty((K, nv))
     Z[0] = x0
     Z[1] = v_init
-    pool, nt = robot.pool, robot.n_threads
+    pool = robot.pool
+    chooser = _ThreadChooser(threads_for(robot, K))
     damp = robot.damping if robot.has_damping else None
     chart_identity = robot._chart.identity
     aba = pin.abaInParallel
@@ -170,8 +219,10 @@ def simulate(
     YxT, YvT = Y[0].T, Y[1].T
     fast = chart_identity and damp is None
     cur = 0
+    nt = chooser.n
     for n in range(N):
         buf, flat, nxt, zT = views[cur]
+        nt = chooser.threads(n)
         if fast:
             aba(nt, pool, zT[0], zT[1], ut[n].T, zT[2])  # a1 at the sample (recorded)
             hist[n] = buf[:3]

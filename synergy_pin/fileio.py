@@ -11,7 +11,7 @@ from typing import Any, Iterator
 
 from .exceptions import InvalidInputError
 
-__all__ = ["atomic_path", "write_json", "ensure_dir", "to_jsonable"]
+__all__ = ["atomic_path", "write_json", "ensure_dir", "to_jsonable", "check_writable"]
 
 
 def ensure_dir(path: str | os.PathLike[str]) -> Path:
@@ -24,6 +24,19 @@ def ensure_dir(path: str | os.PathLike[str]) -> Path:
     if not os.access(p, os.W_OK):
         raise InvalidInputError(f"output folder '{p}' is not writable")
     return p
+
+
+def check_writable(path: str | os.PathLike[str]) -> Path:
+    """Raise a clear error now, before long work, if ``path`` cannot be written."""
+    target = Path(path)
+    if target.is_dir():
+        raise InvalidInputError(f"cannot write '{target}': it is a folder; give a file name")
+    parent = target.parent if str(target.parent) else Path(".")
+    if not parent.is_dir():
+        raise InvalidInputError(f"cannot write '{target}': folder '{parent}' does not exist")
+    if not os.access(parent, os.W_OK) or (target.exists() and not os.access(target, os.W_OK)):
+        raise InvalidInputError(f"cannot write '{target}': permission denied")
+    return target
 
 
 @contextmanager
@@ -45,10 +58,17 @@ def atomic_path(path: str | os.PathLike[str], suffix: str = "") -> Iterator[Path
     tmp_path = Path(tmp)
     try:
         yield tmp_path
+        os.chmod(tmp_path, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
         os.replace(tmp_path, target)
     except BaseException:
         tmp_path.unlink(missing_ok=True)
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def to_jsonable(obj: Any) -> Any:

@@ -21,6 +21,7 @@ __all__ = [
     "ee_positions",
     "ee_velocities",
     "ee_jacobians",
+    "skeleton",
     "task_target",
     "inverse_kinematics",
     "straight_line_paths",
@@ -42,6 +43,18 @@ def ee_positions(robot: Robot, x: NDArray[np.float64]) -> NDArray[np.float64]:
         pin.forwardKinematics(m, d, flat[i])
         out[i] = pin.updateFramePlacement(m, d, f).translation
     return out.reshape(x.shape[:-1] + (3,))
+
+
+def skeleton(robot: Robot, x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """World positions of every joint then the end effector at posture ``x`` (nv,): (njoints, 3) [m].
+
+    Row 0 is the base (universe origin); drawing the rows as a polyline shows the arm.
+    """
+    m, d = robot.model, robot.data
+    pin.forwardKinematics(m, d, robot.to_configuration(np.asarray(x, dtype=float)))
+    pts = [d.oMi[j].translation.copy() for j in range(m.njoints)]
+    pts.append(pin.updateFramePlacement(m, d, robot.ee_frame_id).translation.copy())
+    return np.array(pts)
 
 
 def ee_jacobians(robot: Robot, x: NDArray[np.float64]) -> NDArray[np.float64]:

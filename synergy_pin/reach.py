@@ -99,8 +99,9 @@ class Projector:
         """``b`` (M, K) and ``err_P`` (M,) [N·m·s^½] for torques u (M, N+1, nv).
 
         ``err_P = sqrt(∫ ||ũ - Φb||² dt)``. By orthogonality it equals
-        ``sqrt(||y||² - ||Uᵀy||²)``; that saves a second pass over U but cancels
-        when the residual is tiny, so residuals below 1e-4 of ||y|| are
+        ``sqrt(||y||² - ||Uᵀy||²)``; that saves a second pass over U. The
+        difference carries an absolute error of a few ε·||y||², so residuals
+        below 1e-5 of ||y|| (where that could exceed 1e-5 relative) are
         recomputed explicitly as ``||y - U Uᵀ y||``.
         """
         M = u.shape[0]
@@ -108,7 +109,7 @@ class Projector:
         c = y @ self.U  # (M, r)
         yy = np.einsum("ij,ij->i", y, y)
         err2 = yy - np.einsum("ij,ij->i", c, c)
-        small = err2 < 1e-8 * yy
+        small = err2 < 1e-10 * yy
         err = np.sqrt(np.maximum(err2, 0.0))
         if np.any(small):
             ys, cs = y[small], c[small]

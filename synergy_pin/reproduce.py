@@ -16,7 +16,7 @@ from .robot import Robot
 from .synergies import SynergySet
 from .tasks import circle_targets
 
-__all__ = ["table1", "format_table1", "PAPER_TABLE1"]
+__all__ = ["table1", "format_table1", "figures", "format_figures", "PAPER_TABLE1"]
 
 #: Orders of magnitude of the maximum errors in the paper's Table 1.
 PAPER_TABLE1: dict[str, dict[str, float]] = {
@@ -32,6 +32,21 @@ def _meets(value: float, order: float) -> bool:
     return bool(np.floor(np.log10(max(value, 1e-300)) + 0.5) <= np.log10(order))
 
 
+def _explorations(
+    robot: Robot, *, seed: int, n_minimum_jerk: int, n_random: int, duration: float, n_steps: int
+) -> dict[str, tuple[signals.Signals, SynergySet]]:
+    """The two exploration classes of the paper on ``robot``: name -> (signals, full set)."""
+    out: dict[str, tuple[signals.Signals, SynergySet]] = {}
+    build = {
+        "minimum_jerk": lambda: signals.minimum_jerk(robot, n_minimum_jerk, duration=duration, n_steps=n_steps, seed=seed),
+        "random": lambda: signals.lowpass_random(robot, n_random, duration=duration, n_steps=n_steps, seed=seed),
+    }
+    for name, make in progress(build.items(), "exploring", total=2):
+        sig = make()
+        out[name] = (sig, SynergySet.explore(robot, sig))
+    return out
+
+
 def table1(
     out_dir: str | os.PathLike[str] | None = None,
     *,
@@ -43,6 +58,7 @@ def table1(
     radius: float = 0.15,
     duration: float = 1.0,
     n_steps: int = 1000,
+    explorations: dict[str, tuple[signals.Signals, SynergySet]] | None = None,
 ) -> dict[str, Any]:
     """Table 1: maximum errors of the full exploration sets on 13 circle targets.
 
@@ -55,10 +71,10 @@ def table1(
         ensure_dir(out_dir)
     robot = robot or Robot.load("planar_arm_2dof")
     targets = circle_targets(robot, n_targets, radius)
-    builders = {
-        "minimum_jerk": lambda: signals.minimum_jerk(robot, n_minimum_jerk, duration=duration, n_steps=n_steps, seed=seed),
-        "random": lambda: signals.lowpass_random(robot, n_random, duration=duration, n_steps=n_steps, seed=seed),
-    }
+    t0 = time.perf_counter()
+    sets = explorations or _explorations(
+        robot, seed=seed, n_minimum_jerk=n_minimum_jerk, n_random=n_random, duration=duration, n_steps=n_steps
+    )
     result: dict[str, Any] = {
         "robot": robot.describe(),
         "settings": {
@@ -71,11 +87,9 @@ def table1(
         },
         "targets": targets.tolist(),
         "paper_orders": PAPER_TABLE1,
+        "_sets": sets,
     }
-    for name, build in progress(builders.items(), "Table 1", total=2):
-        t0 = time.perf_counter()
-        sig = build()
-        syn = SynergySet.explore(robot, sig)
+    for name, (sig, syn) in sets.items():
         sols = syn.solve_many(ee_targets=targets)
         errs = {k: np.array([getattr(s, k) for s in sols]) for k in ERROR_KEYS}
         entry: dict[str, Any] = {f"{k}_max": float(v.max()) for k, v in errs.items()}
@@ -86,12 +100,118 @@ def table1(
         entry["meets_paper"] = {
             k: _meets(entry[k], order) for k, order in PAPER_TABLE1[name].items()
         }
-        entry["seconds"] = time.perf_counter() - t0
         result[name] = entry
-        status(f"{name}: {syn.n_synergies} signals, solved {len(sols)} reaches in {entry['seconds']:.2f} s")
+        result.setdefault("_solutions", {})[name] = sols
+    result["seconds"] = time.perf_counter() - t0
     if out_dir is not None:
-        write_json(Path(out_dir) / "table1.json", result)
+        write_json(Path(out_dir) / "table1.json", {k: v for k, v in result.items() if not k.startswith("_")})
     return result
+
+
+def figures(
+    out_dir: str | os.PathLike[str],
+    *,
+    seed: int = 0,
+    n_minimum_jerk: int = 100,
+    n_random: int = 90,
+    target_error: float = 1e-3,
+    max_synergies: int = 12,
+    grid_size: int = 900,
+    n_subsets: int = 100,
+    duration: float = 1.0,
+    n_steps: int = 1000,
+    table: dict[str, Any] | None = None,
+    save_set: bool = True,
+) -> dict[str, Any]:
+    """Figures 1-3 of the paper and the numbers behind them, written to ``out_dir``.
+
+    - ``fig1_exploration.png``: hand paths of both exploration classes and of
+      their solutions to the 13 targets, with the workspace boundary;
+    - ``fig2_development.png`` / ``development.json``: projection-error maps as
+      proto-tasks are added (random class), and the final set's forward-error map;
+    - ``fig3_subsets.png`` / ``subsets.json``: the reduced set against
+      ``n_subsets`` random subsets of the same size and against PCA;
+    - ``planar_arm_synergies.npz``: the reduced set, reusable with ``synergy-pin solve``.
+    """
+    from . import plots
+    from .comparison import rank_correlation, subset_study
+    from .synthesis import develop
+
+    out = ensure_dir(out_dir)
+    t0 = time.perf_counter()
+    robot = Robot.load("planar_arm_2dof")
+    if table is None:
+        table = table1(None, robot=robot, seed=seed, n_minimum_jerk=n_minimum_jerk, n_random=n_random,
+                       duration=duration, n_steps=n_steps)
+    sols = table["_solutions"]
+    sets = table.get("_sets") or _explorations(
+        robot, seed=seed, n_minimum_jerk=n_minimum_jerk, n_random=n_random, duration=duration, n_steps=n_steps
+    )
+    labels = {"minimum_jerk": "Minimum jerk", "random": "Low-passed random"}
+    plots.fig1_exploration(robot, {k: v[1] for k, v in sets.items()}, sols, out / "fig1_exploration.png", labels=labels)
+    write_json(out / "fig1_exploration.json", {
+        name: {"per_target": table[name]["per_target"], "n_signals": table[name]["n_signals"]} for name in sets
+    } | {"targets": table["targets"]})
+
+    full = sets["random"][1]
+    bar = progress(range(max_synergies - 1), "developing", total=max_synergies - 1)
+    steps_iter = iter(bar)
+
+    def tick(step: Any) -> None:
+        next(steps_iter, None)
+
+    dev = develop(full, target_error=target_error, max_synergies=max_synergies, grid_size=grid_size, seed=seed, on_step=tick)
+    for _ in steps_iter:
+        pass
+    grid_eval = dev.synergies.evaluate(dev.grid.q, verify=True)
+    dev.forward_error_map = grid_eval["err_forward_ee"]
+    dev.full_error_map = full.evaluate(dev.grid.q)["err_projection"]
+    rho = rank_correlation(grid_eval["err_projection"], grid_eval["err_forward_ee"])
+    plots.fig2_development(dev, out / "fig2_development.png")
+    development = {
+        "summary": dev.summary() | {"rank_correlation_err_projection_vs_err_forward_ee": rho},
+        "paper": {"n_synergies": 6, "mean_err_projection": 1e-3, "n_exploration_signals": 90},
+        "grid": {"q": dev.grid.q.tolist(), "hand": dev.grid.p.tolist(), "shape": dev.grid.shape},
+        "history": dev.history(),
+        "final_forward_error_map": dev.forward_error_map.tolist(),
+        "full_set_error_map": dev.full_error_map.tolist(),
+    }
+    write_json(out / "development.json", development)
+
+    targets_q = np.stack([s.q_target for s in sols["random"]])
+    study = subset_study(full, dev.synergies, targets_q, n_subsets=n_subsets, seed=seed)
+    angles = [f"{int(round(a))}°" for a in np.degrees(2 * np.pi * np.arange(len(targets_q)) / len(targets_q))]
+    plots.fig3_subsets(study, out / "fig3_subsets.png", target_labels=angles)
+    subsets = study.summary()
+    subsets["paper"] = {"reduced_worst_vs_best_subset": "about equal", "mean_orders_of_magnitude_lower": 2}
+    write_json(out / "subsets.json", subsets)
+    if save_set:
+        dev.synergies.save(out / "planar_arm_synergies.npz")
+    summary = {
+        "development": development["summary"],
+        "subsets": subsets["comparison"],
+        "seconds": time.perf_counter() - t0,
+    }
+    return summary
+
+
+def format_figures(summary: dict[str, Any]) -> str:
+    """Human-readable digest of :func:`figures`."""
+    d, s = summary["development"], summary["subsets"]
+    lines = [
+        f"Development (random class, {d['n_exploration_signals']} signals, grid of {d['grid_size']} targets):",
+        f"  {d['n_synergies']} synergies reach a mean projection error of {d['mean_err_projection']:.2e} "
+        f"(target {d['target_error']:.0e}; paper: 6 synergies, about 1e-3)"
+        f" — a {d['n_exploration_signals'] / d['n_synergies']:.0f}-fold reduction",
+        f"  full set on the same grid: {d['full_set_mean_err_projection']:.2e};"
+        f" forward error at the hand: mean {d['mean_err_forward_ee']:.2e} m",
+        f"  rank correlation of projection and forward error maps: {d['rank_correlation_err_projection_vs_err_forward_ee']:.2f}",
+        "Random subsets of the same size (13 targets):",
+        f"  reduced worst case = {s['reduced_max_vs_best_subset_max']:.2f} x the best subset's worst case",
+        f"  reduced mean is {s['orders_of_magnitude_mean_vs_median_subset']:.1f} orders of magnitude below the median subset"
+        f" (paper: about 2); {s['orders_of_magnitude_mean_vs_pca']:.1f} below PCA",
+    ]
+    return "\n".join(lines)
 
 
 def format_table1(result: dict[str, Any]) -> str:

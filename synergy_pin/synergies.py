@@ -13,7 +13,9 @@ velocities and accelerations). Solving a reach q0 → qT in time T:
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
@@ -147,6 +149,30 @@ class SynergySet:
         """Synergies from responses: Φ = D(Θ) (exact when Θ̇, Θ̈ are exact derivatives)."""
         phi = inverse_dynamics(robot, theta.q, theta.v, theta.a)
         return cls(robot, phi, theta, robot.check_configuration("q0", q0).copy(), theta.duration, dict(info or {}))
+
+    def adapt(self, robot: Robot, *, previous_fingerprint: str | None = None) -> "SynergySet":
+        """The same responses Θ on a new body: Φ = D_new(Θ).
+
+        The paper's point: synergies and their responses evolve together with
+        the body. Θ keeps solving the same reaches; the torques that produce it
+        are recomputed with the new dynamics.
+        """
+        info = dict(self.info)
+        info["adapted_from_fingerprint"] = previous_fingerprint or self.robot.fingerprint
+        return SynergySet.from_responses(robot, self.theta, self.q0, info=info)
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write the set to ``path`` (.npz with JSON metadata), atomically."""
+        from .storage import save
+
+        return save(self, path)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str], robot: Robot | None = None, *, adapt: bool = False) -> "SynergySet":
+        """Read a saved set; see :func:`synergy_pin.storage.load`."""
+        from .storage import load
+
+        return load(path, robot, adapt=adapt)
 
     # -------------------------------------------------------------- properties
     @property
