@@ -7,38 +7,312 @@ status 2, without a traceback.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
-from typing import Callable, Sequence
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
 
 from . import __version__, progress
-from .exceptions import SynergyPinError
+from .exceptions import InvalidInputError, SynergyPinError
 
 Handler = Callable[[argparse.Namespace], int]
 
+_SIGNAL_HELP = (
+    "exploration signals: 'random' (low-passed uniformly random torques around the holding "
+    "torque), 'minimum-jerk' (torques that move the hand along minimum-jerk straight lines), "
+    "or a .npy file of torques shaped (K, N+1, nv) [N·m]"
+)
 
-def _add_common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--seed", type=int, default=0, help="seed for every random draw (default: 0)")
+
+# ------------------------------------------------------------------ arguments
+class _Parser(argparse.ArgumentParser):
+    """Usage errors as one line (like every other error), exit status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"synergy-pin: error: {message} (see '{self.prog} --help')\n")
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    return v
+
+
+def _add_common(p: argparse.ArgumentParser, seed: bool = True) -> None:
+    if seed:
+        p.add_argument("--seed", type=int, default=0, help="seed for every random draw (default: 0)")
     p.add_argument("--quiet", action="store_true", help="no progress bars or status lines")
 
 
+def _add_robot(p: argparse.ArgumentParser, default: str | None = "planar_arm_2dof") -> None:
+    p.add_argument(
+        "--robot",
+        default=default,
+        metavar="URDF|NAME",
+        help="a URDF file, a bundled model (planar_arm_2dof, planar_arm_3dof) or an example-robot-data "
+        f"arm (ur5, panda, kinova, z1, ...)" + (f"; default: {default}" if default else ""),
+    )
+    p.add_argument("--end-effector", metavar="FRAME", help="frame to reach with (default: the model's hand/tool frame)")
+    p.add_argument(
+        "--lock", nargs="+", metavar="JOINT", default=None,
+        help="joints to freeze at their start value (e.g. gripper fingers); default: the model's own list",
+    )
+
+
+def _load_robot(args: argparse.Namespace) -> Any:
+    from .robot import Robot
+
+    return Robot.load(args.robot, end_effector=args.end_effector, locked_joints=args.lock)
+
+
+# ------------------------------------------------------------------- commands
+def _cmd_synthesize(args: argparse.Namespace) -> int:
+    from . import signals
+    from .fileio import check_writable
+    from .synergies import SynergySet
+    from .synthesis import develop
+    from .validation import count, positive
+
+    positive("--target-error", args.target_error)
+    count("--max-synergies", args.max_synergies, 1)
+    count("--n-explore", args.n_explore, 1)
+    count("--grid", args.grid, 4)
+    out = check_writable(args.out)
+    robot = _load_robot(args)
+    progress.status(f"robot {robot.source}: {robot.nv} joints, end effector '{robot.end_effector}'")
+    if args.signals == "random":
+        sig = signals.lowpass_random(robot, args.n_explore, duration=args.duration, n_steps=args.steps, seed=args.seed)
+    elif args.signals == "minimum-jerk":
+        sig = signals.minimum_jerk(robot, args.n_explore, duration=args.duration, n_steps=args.steps, seed=args.seed)
+    else:
+        sig = signals.from_file(robot, args.signals, duration=args.duration)
+    progress.status(f"exploring with {sig.n_signals} {sig.kind} signals ({sig.n_steps} steps, T = {sig.duration:g} s)")
+    full = SynergySet.explore(robot, sig)
+    bar = progress.bar(args.max_synergies, "synthesizing synergies")
+
+    def on_step(step: Any) -> None:
+        bar.n = step.n_synergies
+        bar.set_postfix_str(f"mean err_P {step.mean_error:.2e}")
+        bar.refresh()
+
+    dev = develop(full, target_error=args.target_error, max_synergies=args.max_synergies,
+                  grid_size=args.grid, seed=args.seed, on_step=on_step)
+    bar.close()
+    held = held_out_report(dev.synergies, args.seed)
+    dev.synergies.info["held_out"] = held
+    dev.synergies.save(out)
+    s = dev.summary()
+    print(
+        f"{s['n_synergies']} synergies from {sig.n_signals} {sig.kind} signals: mean projection error "
+        f"{s['mean_err_projection']:.2e} (max {s['max_err_projection']:.2e}) over {s['grid_size']} workspace targets"
+        + ("" if dev.converged else f" — target {args.target_error:g} not reached within {args.max_synergies} synergies")
+    )
+    print(
+        f"held-out reaches ({held['n_targets']}): err_forward_ee mean {held['err_forward_ee_mean']:.2e} m, "
+        f"max {held['err_forward_ee_max']:.2e} m; err_projection mean {held['err_projection_mean']:.2e}"
+    )
+    print(f"wrote {out}")
+    return 0
+
+
+def held_out_report(syn: Any, seed: int, n: int = 25) -> dict[str, Any]:
+    """Errors on ``n`` reaches to postures not on the development grid (forward-checked)."""
+    from .kinematics import sample_workspace
+
+    q = sample_workspace(syn.robot, n, seed=seed + 1000, margin=0.05)
+    e = syn.evaluate(q, verify=True)
+    return {
+        "n_targets": n,
+        "seed": seed + 1000,
+        **{f"{k}_mean": float(np.mean(v)) for k, v in e.items()},
+        **{f"{k}_max": float(np.max(v)) for k, v in e.items()},
+    }
+
+
+def _targets(args: argparse.Namespace) -> tuple[list[list[float]], list[list[float]]]:
+    ee = [list(map(float, t)) for t in (args.target or [])]
+    jt = [list(map(float, t)) for t in (args.joint_target or [])]
+    if not ee and not jt:
+        raise InvalidInputError("give at least one --target X Y [Z] or --joint-target Q1 ... Qn")
+    for t in ee:
+        if len(t) not in (2, 3):
+            raise InvalidInputError(f"--target takes 2 or 3 coordinates in metres, got {len(t)}")
+    return ee, jt
+
+
+def _cmd_solve(args: argparse.Namespace) -> int:
+    from .fileio import atomic_path, check_writable
+    from .synergies import SynergySet
+
+    ee, jt = _targets(args)
+    out = check_writable(args.out) if args.out else None
+    robot = _load_robot(args) if args.robot else None
+    syn = SynergySet.load(args.synergies, robot, adapt=args.adapt)
+    verify = not args.no_verify
+    sols = []
+    if ee:
+        sols += syn.solve_many(ee_targets=_pad(ee, syn), verify=verify)
+    if jt:
+        sols += syn.solve_many(q_targets=np.array(jt, dtype=float), verify=verify)
+    if args.json:
+        print(json.dumps([s.to_dict() for s in sols], indent=2))
+    else:
+        print(f"{syn.n_synergies} synergies, T = {syn.duration:g} s, robot {syn.robot.source}")
+        head = f"{'target [m]':<28}{'err_I':>11}{'err_P':>11}{'err_F':>11}{'err_F hand':>12}"
+        print(head)
+        print("-" * len(head))
+        for s in sols:
+            tgt = "(" + ", ".join(f"{c:.3f}" for c in s.ee_target) + ")"
+            fmt = lambda v: "—" if v is None else f"{v:.2e}"  # noqa: E731
+            print(f"{tgt:<28}{fmt(s.err_interpolation):>11}{fmt(s.err_projection):>11}"
+                  f"{fmt(s.err_forward):>11}{fmt(s.err_forward_ee):>12}")
+        print("units: err_I [rad, rad/s], err_P [N·m·s^½], err_F [rad, rad/s], err_F hand [m, m/s]")
+    if out is not None:
+        arrays: dict[str, Any] = {
+            "t": syn.t,
+            "q_target": np.stack([s.q_target for s in sols]),
+            "ee_target": np.stack([s.ee_target for s in sols]),
+            "a": np.stack([s.a for s in sols]),
+            "b": np.stack([s.b for s in sols]),
+            "torques": np.stack([s.torques for s in sols]),
+            "torques_ideal": np.stack([s.torques_ideal for s in sols]),
+            "q_planned": np.stack([s.trajectory.q[0] for s in sols]),
+            "v_planned": np.stack([s.trajectory.v[0] for s in sols]),
+            "a_planned": np.stack([s.trajectory.a[0] for s in sols]),
+            "errors": np.array([[s.err_interpolation, s.err_projection,
+                                 np.nan if s.err_forward is None else s.err_forward,
+                                 np.nan if s.err_forward_ee is None else s.err_forward_ee] for s in sols]),
+        }
+        if verify:
+            arrays.update(
+                q_forward=np.stack([s.forward.q[0] for s in sols]),
+                v_forward=np.stack([s.forward.v[0] for s in sols]),
+                a_forward=np.stack([s.forward.a[0] for s in sols]),
+            )
+        with atomic_path(out) as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, **arrays)
+        if not args.json:
+            print(f"wrote {out} (torques, planned and simulated trajectories; errors columns I, P, F, F hand)")
+    return 0
+
+
+def _pad(ee: list[list[float]], syn: Any) -> np.ndarray:
+    """Hand targets as one array; 2-coordinate targets are for planar arms (validated later)."""
+    dims = {len(t) for t in ee}
+    if len(dims) > 1:
+        from .kinematics import task_target
+
+        return np.stack([task_target(syn.robot, t) for t in ee])
+    return np.array(ee, dtype=float)
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from .reproduce import format_table1, table1
+    from .fileio import ensure_dir
+    from .reproduce import figures, format_figures, format_table1, table1
 
-    if args.what == "table1":
-        res = table1(args.out, seed=args.seed)
-        print(format_table1(res))
-        print(f"wrote {args.out}/table1.json")
+    out = ensure_dir(args.out)
+    tab = None
+    if args.what in ("table1", "all"):
+        tab = table1(out, seed=args.seed)
+        print(format_table1(tab))
+        print(f"wrote {out / 'table1.json'}")
+    if args.what in ("figures", "all"):
+        summary = figures(out, seed=args.seed, table=tab)
+        print(format_figures(summary))
+        print(f"wrote figures and numbers to {out}/ (fig1_exploration, fig2_development, fig3_subsets, "
+              "development.json, subsets.json, planar_arm_synergies.npz)")
+    return 0
+
+
+def _cmd_adapt(args: argparse.Namespace) -> int:
+    from .fileio import check_writable
+    from .storage import read_metadata
+    from .synergies import SynergySet
+
+    out = check_writable(args.out)
+    robot = _load_robot(args)
+    old = read_metadata(args.synergies)["robot"]["fingerprint"]
+    syn = SynergySet.load(args.synergies, robot, adapt=True)
+    syn.save(out)
+    print(f"re-derived {syn.n_synergies} synergies for '{robot.source}' (fingerprint {old} -> {robot.fingerprint}): "
+          f"Φ = D_new(Θ); wrote {out}")
+    return 0
+
+
+def _cmd_info(args: argparse.Namespace) -> int:
+    from .storage import read_metadata
+
+    meta = read_metadata(args.synergies)
+    if args.json:
+        print(json.dumps(meta, indent=2))
         return 0
-    raise SynergyPinError(f"unknown reproduction '{args.what}'")  # pragma: no cover - argparse choices
+    r = meta["robot"]
+    info = meta.get("info", {})
+    print(f"{args.synergies}: {meta['n_synergies']} synergies, T = {meta['duration']:g} s, N = {meta['n_steps']}")
+    print(f"robot: {r['source']} ({r['nv']} joints, end effector '{r['end_effector']}', fingerprint {r['fingerprint']})")
+    if "exploration" in info:
+        ex = info["exploration"]
+        print(f"exploration: {ex.get('n_signals')} {ex.get('kind')} signals, seed {ex.get('seed')}")
+    if "development" in info:
+        d = info["development"]
+        print(f"development: mean err_P {d['mean_err_projection']:.2e} over {d['grid_size']} targets "
+              f"(target {d['target_error']:g})")
+    if "held_out" in info:
+        h = info["held_out"]
+        print(f"held-out: err_forward_ee mean {h['err_forward_ee_mean']:.2e} m, max {h['err_forward_ee_max']:.2e} m")
+    return 0
 
 
+# ---------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="synergy-pin",
         description="Motor synergies for point-to-point reaching with any URDF arm (built on Pinocchio).",
     )
     parser.add_argument("--version", action="version", version=f"synergy-pin {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
+
+    syn = sub.add_parser(
+        "synthesize",
+        help="explore, then synthesize a small synergy set by proto-task reduction",
+        description="Explore the arm with many signals, then grow a reduced synergy set: proto-tasks are "
+        "added where the projection error over the workspace is highest, until the mean error is below "
+        "--target-error or --max-synergies is reached. Writes the set (.npz with JSON metadata).",
+    )
+    _add_robot(syn)
+    syn.add_argument("--signals", default="random", metavar="random|minimum-jerk|FILE.npy", help=_SIGNAL_HELP + " (default: random)")
+    syn.add_argument("--n-explore", type=int, default=90, metavar="K", help="number of exploration signals (ignored for a .npy file; default: 90)")
+    syn.add_argument("--duration", type=_positive_float, default=1.0, metavar="T", help="reach duration T in seconds (default: 1)")
+    syn.add_argument("--steps", type=int, default=1000, metavar="N", help="time steps per reach (default: 1000)")
+    syn.add_argument("--target-error", type=_positive_float, default=1e-3, metavar="E",
+                     help="stop when the mean projection error over the workspace grid is below E [N·m·s^½] (default: 1e-3)")
+    syn.add_argument("--max-synergies", type=int, default=12, metavar="M", help="stop at M synergies at the latest (default: 12)")
+    syn.add_argument("--grid", type=int, default=900, metavar="G", help="number of workspace targets the error is measured on (default: 900)")
+    syn.add_argument("--out", required=True, metavar="FILE.npz", help="where to write the synergy set")
+    _add_common(syn)
+    syn.set_defaults(handler=_cmd_synthesize)
+
+    sol = sub.add_parser(
+        "solve",
+        help="solve reaches with a saved synergy set and print the four errors",
+        description="Solve point-to-point reaches from the set's start posture, at rest at both ends, by "
+        "mixing its synergies. Prints the interpolation, projection and forward errors (joints and hand).",
+    )
+    sol.add_argument("--synergies", required=True, metavar="FILE.npz", help="a set written by 'synergy-pin synthesize'")
+    sol.add_argument("--target", nargs="+", action="append", metavar="X", help="hand target X Y [Z] in metres; repeat for several reaches")
+    sol.add_argument("--joint-target", nargs="+", action="append", metavar="Q", help="joint target, one value per joint [rad | m]; repeatable")
+    _add_robot(sol, default=None)
+    sol.add_argument("--adapt", action="store_true", help="if --robot differs from the set's body, re-derive Φ = D_new(Θ) instead of refusing")
+    sol.add_argument("--no-verify", action="store_true", help="skip the forward simulation (err_F is then not computed)")
+    sol.add_argument("--json", action="store_true", help="print the solutions as JSON")
+    sol.add_argument("--out", metavar="FILE.npz", help="also write torques and trajectories to this file")
+    _add_common(sol, seed=False)
+    sol.set_defaults(handler=_cmd_solve)
 
     rep = sub.add_parser(
         "reproduce",
@@ -47,13 +321,31 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rep.add_argument(
         "what",
-        choices=["table1"],
-        help="table1: maximum interpolation, projection and forward errors of the full exploration sets "
-        "(100 minimum-jerk and 90 random signals) on 13 circle targets",
+        choices=["table1", "figures", "all"],
+        help="table1: maximum errors of the full exploration sets (100 minimum-jerk, 90 random signals) on 13 "
+        "circle targets; figures: Figures 1-3 (exploration, development, random subsets and PCA) with the "
+        "numbers behind them; all: both",
     )
     rep.add_argument("--out", required=True, metavar="DIR", help="folder for the results (created if missing)")
     _add_common(rep)
     rep.set_defaults(handler=_cmd_reproduce)
+
+    ad = sub.add_parser(
+        "adapt",
+        help="re-derive a saved set's synergies for a changed body: Φ = D_new(Θ)",
+        description="Keep the dynamic responses Θ of a saved set and recompute its synergies with the "
+        "dynamics of another body (the paper's synergies that evolve with the body).",
+    )
+    ad.add_argument("--synergies", required=True, metavar="FILE.npz", help="the saved set")
+    _add_robot(ad, default=None)
+    ad.add_argument("--out", required=True, metavar="FILE.npz", help="where to write the adapted set")
+    _add_common(ad, seed=False)
+    ad.set_defaults(handler=_cmd_adapt)
+
+    inf = sub.add_parser("info", help="describe a saved synergy set", description="Print a saved set's metadata.")
+    inf.add_argument("synergies", metavar="FILE.npz")
+    inf.add_argument("--json", action="store_true", help="print the full metadata as JSON")
+    inf.set_defaults(handler=_cmd_info)
     return parser
 
 
@@ -62,6 +354,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if getattr(args, "quiet", False):
         progress.DISABLE = True
+    if args.command == "adapt" and not args.robot:
+        parser.error("adapt needs --robot (the new body)")
     handler: Handler = args.handler
     try:
         return handler(args)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import sys
-from typing import Iterable, Iterator, TypeVar
+from typing import Any, Iterable, Iterator, TypeVar
 
 T = TypeVar("T")
 
@@ -22,3 +22,10 @@ def status(msg: str) -> None:
     """One-line status on stderr (suppressed when progress is disabled)."""
     if DISABLE is not True:
         print(msg, file=sys.stderr, flush=True)
+
+
+def bar(total: int, desc: str) -> Any:
+    """A manually driven tqdm bar on stderr (``.n``, ``.set_postfix_str``, ``.close``)."""
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=desc, disable=DISABLE, file=sys.stderr, leave=False, dynamic_ncols=True)

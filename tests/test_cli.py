@@ -1,0 +1,128 @@
+"""The command line as a user runs it: results, one-line errors, exit codes, no partial files."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from synergy_pin.robot import MODELS_DIR
+
+URDF = str(MODELS_DIR / "planar_arm_2dof.urdf")
+SMALL = ["--n-explore", "30", "--grid", "64", "--steps", "300", "--quiet"]
+
+
+def run(*args: str, timeout: float = 240) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "synergy_pin", *args], capture_output=True, text=True, timeout=timeout)
+
+
+def assert_one_line_error(proc: subprocess.CompletedProcess[str], match: str) -> None:
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("synergy-pin: error:") and match in lines[0], lines[0]
+    assert "Traceback" not in proc.stderr
+
+
+@pytest.fixture(scope="module")
+def synthesized(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = Path(tmp_path_factory.mktemp("syn")) / "arm.npz"
+    proc = run("synthesize", "--robot", URDF, "--signals", "random", "--target-error", "1e-2",
+               "--max-synergies", "8", "--out", str(out), *SMALL)
+    assert proc.returncode == 0, proc.stderr
+    assert "synergies from 30 random signals" in proc.stdout and "held-out reaches" in proc.stdout
+    return out
+
+
+def test_synthesize_then_solve(synthesized: Path, tmp_path: Path) -> None:
+    proc = run("solve", "--synergies", str(synthesized), "--target", "0.05", "0.5", "--target", "-0.1", "0.4", "0",
+               "--out", str(tmp_path / "sol.npz"))
+    assert proc.returncode == 0, proc.stderr
+    assert "err_P" in proc.stdout and proc.stdout.count("(") >= 2
+    with np.load(tmp_path / "sol.npz", allow_pickle=False) as npz:
+        assert npz["torques"].shape == (2, 301, 2) and npz["q_forward"].shape == (2, 301, 2)
+        assert np.all(np.isfinite(npz["errors"]))
+    js = run("solve", "--synergies", str(synthesized), "--joint-target", "0.6", "1.4", "--json", "--no-verify")
+    assert js.returncode == 0, js.stderr
+    data = json.loads(js.stdout)
+    assert data[0]["err_forward"] is None and data[0]["err_projection"] > 0
+    info = run("info", str(synthesized))
+    assert info.returncode == 0 and "fingerprint" in info.stdout
+
+
+def test_synthesize_from_a_signals_file(tmp_path: Path) -> None:
+    u = np.random.default_rng(0).uniform(-0.05, 0.05, (12, 301, 2))
+    np.save(tmp_path / "u.npy", u)
+    out = tmp_path / "file.npz"
+    proc = run("synthesize", "--signals", str(tmp_path / "u.npy"), "--max-synergies", "3", "--out", str(out), *SMALL)
+    assert proc.returncode == 0, proc.stderr
+    assert "from 12 file signals" in proc.stdout and out.is_file()
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        (["--target-error", "0"], "--target-error must be a finite number > 0"),
+        (["--target-error=-1e-3"], "--target-error must be a finite number > 0"),
+        (["--max-synergies", "many"], "invalid int value"),
+        (["--max-synergies", "0"], "--max-synergies must be at least 1"),
+        (["--robot", "no_such_arm"], "unknown robot 'no_such_arm'"),
+        (["--end-effector", "nope"], "'nope' is not in"),
+    ],
+)
+def test_synthesize_bad_input(extra: list[str], match: str, tmp_path: Path) -> None:
+    out = tmp_path / "never.npz"
+    assert_one_line_error(run("synthesize", "--out", str(out), *SMALL, *extra), match)
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_synthesize_bad_signals_file(tmp_path: Path) -> None:
+    np.save(tmp_path / "wrong.npy", np.zeros((5, 301, 3)))
+    out = tmp_path / "never.npz"
+    assert_one_line_error(run("synthesize", "--signals", str(tmp_path / "wrong.npy"), "--out", str(out), *SMALL),
+                          "expected (K, N+1, 2)")
+    assert not out.exists()
+
+
+def test_synthesize_unwritable_output_fails_before_work(tmp_path: Path) -> None:
+    assert_one_line_error(run("synthesize", "--out", str(tmp_path / "no" / "dir" / "a.npz"), *SMALL), "does not exist")
+
+
+def test_solve_bad_files(synthesized: Path, tmp_path: Path) -> None:
+    corrupt = tmp_path / "corrupt.npz"
+    corrupt.write_bytes(synthesized.read_bytes()[:5000])
+    assert_one_line_error(run("solve", "--synergies", str(corrupt), "--target", "0", "0.5"), "corrupt or truncated")
+    heavy = tmp_path / "heavy.urdf"
+    heavy.write_text(Path(URDF).read_text().replace('<mass value="1.4"/>', '<mass value="2.0"/>'))
+    assert_one_line_error(
+        run("solve", "--synergies", str(synthesized), "--robot", str(heavy), "--end-effector", "hand", "--target", "0", "0.5"),
+        "dynamics fingerprint",
+    )
+    adapted = run("solve", "--synergies", str(synthesized), "--robot", str(heavy), "--end-effector", "hand",
+                  "--adapt", "--target", "0", "0.5")
+    assert adapted.returncode == 0, adapted.stderr
+    assert_one_line_error(run("solve", "--synergies", str(synthesized), "--target", "2", "0"), "out of reach")
+    assert_one_line_error(run("solve", "--synergies", str(synthesized)), "at least one --target")
+    out = tmp_path / "adapted.npz"
+    proc = run("adapt", "--synergies", str(synthesized), "--robot", str(heavy), "--end-effector", "hand", "--out", str(out))
+    assert proc.returncode == 0 and out.is_file(), proc.stderr
+
+
+def test_reproduce_figures(tmp_path: Path) -> None:
+    proc = run("reproduce", "figures", "--out", str(tmp_path), "--quiet", timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    for name in ("fig1_exploration.png", "fig2_development.png", "fig3_subsets.png"):
+        data = (tmp_path / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+    dev = json.loads((tmp_path / "development.json").read_text())
+    assert dev["summary"]["mean_err_projection"] < 1e-3 and dev["summary"]["n_synergies"] <= 8
+    assert len(dev["history"]) == dev["summary"]["n_synergies"] - 1
+    assert dev["summary"]["rank_correlation_err_projection_vs_err_forward_ee"] > 0.8
+    sub = json.loads((tmp_path / "subsets.json").read_text())
+    assert sub["n_subsets"] == 100 and sub["comparison"]["reduced_worst_no_worse_than_best_subset"]
+    assert "pca" in sub and "random_subsets" in sub
+    assert (tmp_path / "planar_arm_synergies.npz").is_file()
