@@ -61,12 +61,17 @@ def _add_robot(p: argparse.ArgumentParser, default: str | None = "planar_arm_2do
         "--lock", nargs="+", metavar="JOINT", default=None,
         help="joints to freeze at their start value (e.g. gripper fingers); default: the model's own list",
     )
+    p.add_argument(
+        "--span", type=float, metavar="RAD",
+        help="work within q0 ± RAD on every joint (exploration, development grid, held-out reaches); "
+        "default: the model's own (the whole joint range for the bundled planar arms)",
+    )
 
 
 def _load_robot(args: argparse.Namespace) -> Any:
     from .robot import Robot
 
-    return Robot.load(args.robot, end_effector=args.end_effector, locked_joints=args.lock)
+    return Robot.load(args.robot, end_effector=args.end_effector, locked_joints=args.lock, workspace_span=args.span)
 
 
 # ------------------------------------------------------------------- commands
@@ -120,17 +125,24 @@ def _cmd_synthesize(args: argparse.Namespace) -> int:
 
 
 def held_out_report(syn: Any, seed: int, n: int = 25) -> dict[str, Any]:
-    """Errors on ``n`` reaches to postures not on the development grid (forward-checked)."""
-    from .kinematics import sample_workspace
+    """Errors on ``n`` reaches to targets off the development grid (forward-checked)."""
+    from .synthesis import workspace_grid
 
-    q = sample_workspace(syn.robot, n, seed=seed + 1000, margin=0.05)
+    g = workspace_grid(syn.robot, n, seed=seed + 1000, margin=0.05)
+    q = g.q if g.shape is None else _halton_targets(syn.robot, n, seed + 1000)
     e = syn.evaluate(q, verify=True)
     return {
-        "n_targets": n,
+        "n_targets": int(q.shape[0]),
         "seed": seed + 1000,
         **{f"{k}_mean": float(np.mean(v)) for k, v in e.items()},
         **{f"{k}_max": float(np.max(v)) for k, v in e.items()},
     }
+
+
+def _halton_targets(robot: Any, n: int, seed: int) -> np.ndarray:
+    from .kinematics import sample_workspace
+
+    return sample_workspace(robot, n, seed=seed, margin=0.05)
 
 
 def _targets(args: argparse.Namespace) -> tuple[list[list[float]], list[list[float]]]:

@@ -283,20 +283,18 @@ def straight_line_paths(
 
 # ------------------------------------------------------------------ workspace
 def sample_workspace(robot: Robot, n: int, *, seed: int = 0, margin: float = 0.0) -> NDArray[np.float64]:
-    """``n`` postures spread over the joint limits: (n, nv) [rad | m].
+    """``n`` postures spread over the robot's workspace box: (n, nv) [rad | m].
 
-    A scrambled Halton sequence (seeded) fills the limit box shrunk by
-    ``margin`` (a fraction of each joint's range on both sides); unbounded
-    joints span ``q0 ± π``. Their end-effector images cover the reachable
-    workspace within the joint limits.
+    A scrambled Halton sequence (seeded) fills :meth:`Robot.workspace_box`
+    (the joint limits, around q0 by ``workspace_span`` if set) shrunk by
+    ``margin`` (a fraction of each joint's range on both sides). Their
+    end-effector images cover the reachable workspace within the joint limits.
     """
     from scipy.stats import qmc
 
     if n < 1:
         raise InvalidInputError(f"number of workspace samples must be >= 1, got {n}")
-    lo, hi = robot.finite_limits()
-    span = hi - lo
-    lo, hi = lo + margin * span, hi - margin * span
+    lo, hi = robot.workspace_box(margin)
     u = qmc.Halton(d=robot.nv, scramble=True, seed=seed).random(n)
     return lo + (hi - lo) * u
 
@@ -304,11 +302,11 @@ def sample_workspace(robot: Robot, n: int, *, seed: int = 0, margin: float = 0.0
 def workspace_boundary(robot: Robot, n_per_edge: int = 200) -> NDArray[np.float64]:
     """Closed outline of a 2-joint planar arm's workspace: (M, 3) [m].
 
-    The image of the boundary of the joint-limit rectangle. For arms with
+    The image of the boundary of the workspace box. For arms with
     other than two joints this returns the convex hull of sampled end-effector
     positions on the task plane (or raises for 3-D arms).
     """
-    lo, hi = robot.finite_limits()
+    lo, hi = robot.workspace_box()
     if robot.nv == 2:
         t = np.linspace(0.0, 1.0, n_per_edge)
         a = lo[0] + (hi[0] - lo[0]) * t

@@ -43,15 +43,21 @@ class Interpolator:
     give the same answer for every description of the same body.
 
     ``C``: (4 nv, K) from :func:`constraint_matrix`; ``pinv``: (K, 4 nv) its pseudo-inverse.
+
+    Singular values below ``rtol`` times the largest are dropped: responses
+    that end at rest leave final-velocity rows of size ~1e-10 that would
+    otherwise be inverted into combinators of size ~1e10.
     """
 
     C: NDArray[np.float64]
     pinv: NDArray[np.float64]
 
     @classmethod
-    def build(cls, theta_q: NDArray[np.float64], theta_v: NDArray[np.float64], q0: NDArray[np.float64]) -> "Interpolator":
+    def build(
+        cls, theta_q: NDArray[np.float64], theta_v: NDArray[np.float64], q0: NDArray[np.float64], rtol: float = 1e-9
+    ) -> "Interpolator":
         C = constraint_matrix(theta_q, theta_v, q0)
-        return cls(C, scipy.linalg.pinv(C))
+        return cls(C, scipy.linalg.pinv(C, atol=0.0, rtol=rtol))
 
     def solve(self, displacements: NDArray[np.float64]) -> NDArray[np.float64]:
         """``a`` (M, K) for tasks moving by ``displacements`` qT - q0 (M, nv), at rest at both ends."""

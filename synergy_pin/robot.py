@@ -112,7 +112,10 @@ class Robot:
     - ``angular``: (nv,) True where the coordinate is an angle (differences wrap);
     - ``continuous``: (nv,) True for unbounded (``continuous``) joints;
     - ``task_axes``: world axes (0=x, 1=y, 2=z) along which the end effector can move;
-    - ``source``: how the robot was named when loaded (path or example-robot-data name).
+    - ``source``: how the robot was named when loaded (path or example-robot-data name);
+    - ``workspace_span``: half-width [rad | m] of the joint box around ``q0`` that
+      exploration, development grids and held-out reaches cover (``None``: the
+      whole joint range). See :meth:`workspace_box`.
     """
 
     model: pin.Model
@@ -124,6 +127,7 @@ class Robot:
     n_threads: int = field(default_factory=_default_threads)
     urdf_path: str | None = None
     package_dirs: tuple[str, ...] = ()
+    workspace_span: float | None = None
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -135,6 +139,7 @@ class Robot:
         locked_joints: Sequence[str] | None = None,
         q0: ArrayLike | None = None,
         n_threads: int | None = None,
+        workspace_span: float | None = None,
     ) -> "Robot":
         """Load a fixed-base arm.
 
@@ -157,6 +162,9 @@ class Robot:
         n_threads:
             threads for the batched dynamics (default: all cores, or
             ``$SYNERGY_PIN_THREADS``).
+        workspace_span:
+            half-width [rad | m] of the region around ``q0`` to work in; default:
+            the model card's value, else the whole joint range.
         """
         src = os.fspath(source)
         card: dict[str, Any] = {}
@@ -226,6 +234,7 @@ class Robot:
             n_threads=n_threads if n_threads is not None else _default_threads(),
             urdf_path=urdf_path,
             package_dirs=tuple(package_dirs),
+            workspace_span=_span(workspace_span if workspace_span is not None else card.get("workspace_span")),
         )
         # Start postures from example-robot-data may sit on or just outside a limit.
         if q0 is None:
@@ -240,7 +249,7 @@ class Robot:
         self._chart = _make_chart(self.model)
         self.data = self.model.createData()
         self.pool = pin.ModelPool(self.model, self.n_threads)
-        self.ee_frame_id = self.model.getFrameId(self.end_effector)
+        self.ee_frame_id = _frame_index(self.model, self.end_effector)
         lo, hi = _limits(self.model, self._chart)
         self.lower: NDArray[np.float64] = lo
         self.upper: NDArray[np.float64] = hi
@@ -286,6 +295,20 @@ class Robot:
         lo = np.where(np.isfinite(self.lower), self.lower, self.q0 - np.pi)
         hi = np.where(np.isfinite(self.upper), self.upper, self.q0 + np.pi)
         return lo, hi
+
+    def workspace_box(self, margin: float = 0.0) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Joint box (nv,), (nv,) [rad | m] of the region to work in.
+
+        The joint limits (unbounded joints: ``q0 ± π``) intersected with
+        ``q0 ± workspace_span``, then shrunk by ``margin`` (a fraction of each
+        side's width) at both ends.
+        """
+        lo, hi = self.finite_limits()
+        if self.workspace_span is not None:
+            lo = np.maximum(lo, self.q0 - self.workspace_span)
+            hi = np.minimum(hi, self.q0 + self.workspace_span)
+        width = hi - lo
+        return lo + margin * width, hi - margin * width
 
     # ------------------------------------------------------------------- charts
     def to_configuration(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -372,10 +395,20 @@ class Robot:
             "locked_joints": list(self.locked_joints),
             "fingerprint": self.fingerprint,
             "joint_names": self.joint_names,
+            "workspace_span": self.workspace_span,
         }
 
 
 # ---------------------------------------------------------------------- helpers
+def _span(value: Any) -> float | None:
+    if value is None:
+        return None
+    v = float(value)
+    if not np.isfinite(v) or v <= 0:
+        raise InvalidInputError(f"workspace span must be a finite number > 0, got {value!r}")
+    return v
+
+
 def _read_card(urdf: Path) -> dict[str, Any]:
     """Optional JSON 'model card' next to a URDF: end_effector, q0, lock."""
     card_path = urdf.with_suffix(".json")
@@ -526,6 +559,19 @@ def _lock_joints(
     else:
         reduced, reduced_visual = pin.buildReducedModel(model, ids, q_ref), None
     return reduced, reduced_visual, q_keep
+
+
+def _frame_index(model: pin.Model, name: str) -> int:
+    """Index of frame ``name``, preferring a body/operational frame when a fixed joint shares the name.
+
+    (``model.getFrameId`` raises on such duplicates and silently returns
+    ``nframes`` for unknown names.)
+    """
+    matches = [i for i, f in enumerate(model.frames) if f.name == name]
+    if not matches:
+        raise RobotLoadError(f"frame '{name}' is not in the model")
+    rank = {pin.FrameType.BODY: 0, pin.FrameType.OP_FRAME: 1, pin.FrameType.FIXED_JOINT: 2}
+    return min(matches, key=lambda i: rank.get(model.frames[i].type, 3))
 
 
 def _default_end_effector(model: pin.Model) -> str:

@@ -189,7 +189,8 @@ def lowpass_random(
 
     ``amplitude`` (scalar or (nv,)) [N·m | N] is the peak torque per joint.
     By default it is set from the body: ``A_j = excursion · 2 d_j M_jj(q0) / T²``
-    with ``d_j`` the distance from ``q0`` to joint j's nearest limit, the torque
+    with ``d_j`` the distance from ``q0`` to the nearest side of the robot's
+    workspace box (its joint limits, or ``q0 ± workspace_span``), the torque
     that would move joint j alone by ``excursion · d_j`` in time T.
     With ``within_limits`` (default), signals whose response leaves the joint
     limits are redrawn, so every dynamic response stays in the workspace.
@@ -205,7 +206,7 @@ def lowpass_random(
     if amplitude is None:
         positive("excursion", excursion)
         M = pin.crba(robot.model, robot.data, robot.to_configuration(x0))
-        lo, hi = robot.finite_limits()
+        lo, hi = robot.workspace_box()
         dist = np.minimum(x0 - lo, hi - x0)
         dist = np.where(dist > 1e-6, dist, 0.5 * (hi - lo))
         amp = excursion * 2.0 * dist * np.diag(M) / T**2

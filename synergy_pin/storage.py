@@ -53,6 +53,7 @@ def _robot_record(robot: Robot) -> dict[str, Any]:
         "fingerprint": robot.fingerprint,
         "nv": robot.nv,
         "joint_names": robot.joint_names,
+        "workspace_span": robot.workspace_span,
     }
 
 
@@ -154,6 +155,7 @@ def _robot_from_meta(path: Path, meta: dict[str, Any]) -> Robot:
             end_effector=rec.get("end_effector"),
             locked_joints=rec.get("locked_joints", []),
             q0=meta["q0"],
+            workspace_span=rec.get("workspace_span"),
         )
     except RobotLoadError as exc:
         raise SynergyFileError(

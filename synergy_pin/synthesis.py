@@ -18,8 +18,8 @@ from typing import Any, Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from .exceptions import InvalidInputError
-from .kinematics import ee_positions, sample_workspace
+from .exceptions import InvalidInputError, UnreachableTargetError
+from .kinematics import ee_positions, inverse_kinematics, sample_workspace
 from .robot import Robot
 from .synergies import SynergySet
 from .trajectory import Trajectory
@@ -47,24 +47,44 @@ class WorkspaceGrid:
 
 
 def workspace_grid(robot: Robot, n: int = 900, *, seed: int = 0, margin: float = 0.02) -> WorkspaceGrid:
-    """About ``n`` targets over the joint-limit box shrunk by ``margin`` (fraction of range).
+    """About ``n`` targets over the robot's workspace box shrunk by ``margin`` (fraction of range).
 
-    A two-joint arm gets a regular ``√n × √n`` grid in joint space, whose image is
-    the whole reachable workspace; other arms get a seeded scrambled Halton
-    sample of postures (see :func:`~synergy_pin.kinematics.sample_workspace`).
+    - A two-joint arm gets a regular ``√n × √n`` grid in joint space; its image
+      is the whole reachable workspace and each hand target has one posture.
+    - Other arms get postures from a seeded scrambled Halton sample of the box
+      (see :func:`~synergy_pin.kinematics.sample_workspace`), mapped to the end
+      effector. When the arm is redundant for its task space, each hand
+      target is then solved back to joints by
+      :func:`~synergy_pin.kinematics.inverse_kinematics` from q0, so the joint
+      targets follow the same redundancy resolution as every other hand
+      target (a sampled posture's null-space component is arbitrary and
+      would not be reachable by combining responses). Targets whose IK fails
+      within the limits are dropped.
     """
     count("grid size", n, 4)
     if robot.nv == 2:
         side = max(2, int(round(np.sqrt(n))))
-        lo, hi = robot.finite_limits()
-        span = hi - lo
-        a = np.linspace(lo[0] + margin * span[0], hi[0] - margin * span[0], side)
-        b = np.linspace(lo[1] + margin * span[1], hi[1] - margin * span[1], side)
+        lo, hi = robot.workspace_box(margin)
+        a = np.linspace(lo[0], hi[0], side)
+        b = np.linspace(lo[1], hi[1], side)
         A, B = np.meshgrid(a, b, indexing="ij")
         q = np.stack([A.ravel(), B.ravel()], axis=1)
         return WorkspaceGrid(q, ee_positions(robot, q), (side, side))
     q = sample_workspace(robot, n, seed=seed, margin=margin)
-    return WorkspaceGrid(q, ee_positions(robot, q), None)
+    p = ee_positions(robot, q)
+    if robot.nv > len(robot.task_axes):
+        keep, sols = [], []
+        for i, target in enumerate(p):
+            try:
+                sols.append(inverse_kinematics(robot, target, restarts=0))
+                keep.append(i)
+            except UnreachableTargetError:
+                continue
+        if not sols:
+            raise InvalidInputError("no workspace target could be solved by inverse kinematics from q0")
+        q = np.stack(sols)
+        p = ee_positions(robot, q)
+    return WorkspaceGrid(q, p, None)
 
 
 def reduce(full: SynergySet, proto_targets: NDArray[np.float64], *, info: dict[str, Any] | None = None) -> SynergySet:
