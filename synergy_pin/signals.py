@@ -177,8 +177,9 @@ def lowpass_random(
     cutoff: float = 2.0,
     order: int = 4,
     amplitude: ArrayLike | None = None,
-    excursion: float = 0.5,
+    excursion: float = 0.1,
     within_limits: bool = True,
+    calibration_rounds: int = 4,
 ) -> Signals:
     """Low-passed uniformly random torques around the holding torque at ``q0``.
 
@@ -188,10 +189,13 @@ def lowpass_random(
     with ``cutoff`` [Hz], and scaled so each joint's peak is 1.
 
     ``amplitude`` (scalar or (nv,)) [N·m | N] is the peak torque per joint.
-    By default it is set from the body: ``A_j = excursion · 2 d_j M_jj(q0) / T²``
-    with ``d_j`` the distance from ``q0`` to the nearest side of the robot's
-    workspace box (its joint limits, or ``q0 ± workspace_span``), the torque
-    that would move joint j alone by ``excursion · d_j`` in time T.
+    By default it is calibrated on the body: starting from ``2 d_j M_jj(q0) / T²``
+    (``d_j``: distance from q0 to the nearest side of the robot's workspace
+    box, i.e. its joint limits or ``q0 ± workspace_span``), each joint's
+    amplitude is rescaled, over up to ``calibration_rounds`` simulations of the
+    batch, until the median response reaches ``excursion · d_j`` from q0.
+    That keeps every joint moving by a comparable share of its range on any
+    arm, heavy or light, with or without gravity.
     With ``within_limits`` (default), signals whose response leaves the joint
     limits are redrawn, so every dynamic response stays in the workspace.
     """
@@ -203,27 +207,42 @@ def lowpass_random(
     if fc >= fs / 2:
         raise InvalidInputError(f"cutoff {fc} Hz must be below the Nyquist frequency {fs / 2:g} Hz of the grid")
     nv = robot.nv
-    if amplitude is None:
-        positive("excursion", excursion)
-        M = pin.crba(robot.model, robot.data, robot.to_configuration(x0))
-        lo, hi = robot.workspace_box()
-        dist = np.minimum(x0 - lo, hi - x0)
-        dist = np.where(dist > 1e-6, dist, 0.5 * (hi - lo))
-        amp = excursion * 2.0 * dist * np.diag(M) / T**2
-    else:
-        amp = np.broadcast_to(np.asarray(amplitude, dtype=float), (nv,)).copy()
-        for j, a in enumerate(amp):
-            positive(f"amplitude[{j}]", a)
     sos = butter(count("order", order, 1), fc, fs=fs, output="sos")
     hold = gravity_torque(robot, x0)
     rng = np.random.default_rng(seed)
 
-    def draw(n: int) -> NDArray[np.float64]:
+    def noise(n: int) -> NDArray[np.float64]:
         w = sosfiltfilt(sos, rng.uniform(-1.0, 1.0, (n, N + 1, nv)), axis=1)
-        w /= np.max(np.abs(w), axis=1, keepdims=True)
-        return hold + amp * w
+        return w / np.max(np.abs(w), axis=1, keepdims=True)
 
-    torques = draw(K)
+    w0 = noise(K)
+    calibration: list[list[float]] = []
+    if amplitude is None:
+        positive("excursion", excursion)
+        lo, hi = robot.workspace_box()
+        dist = np.minimum(x0 - lo, hi - x0)
+        dist = np.where(dist > 1e-6, dist, 0.5 * (hi - lo))
+        # First guess: the torque that would move joint j alone by dist_j in T.
+        M = pin.crba(robot.model, robot.data, robot.to_configuration(x0))
+        amp = 2.0 * dist * np.diag(M) / T**2
+        # Then scale per joint until the median response reaches `excursion` of dist.
+        for _ in range(calibration_rounds):
+            tr = simulate(robot, hold + amp * w0, x0, T)
+            reach = np.median(np.max(np.abs(tr.q - x0), axis=1), axis=0) / dist
+            calibration.append(reach.tolist())
+            ratio = excursion / np.maximum(reach, 1e-12)
+            if np.all(np.abs(ratio - 1.0) < 0.15):
+                break
+            amp *= np.clip(ratio, 0.25, 4.0)
+    else:
+        amp = np.broadcast_to(np.asarray(amplitude, dtype=float), (nv,)).copy()
+        for j, a in enumerate(amp):
+            positive(f"amplitude[{j}]", a)
+
+    def draw(n: int) -> NDArray[np.float64]:
+        return hold + amp * noise(n)
+
+    torques = hold + amp * w0
     redrawn = 0
     if within_limits:
         for _ in range(50):
@@ -246,6 +265,7 @@ def lowpass_random(
         "order": int(order),
         "amplitude": amp.tolist(),
         "excursion": float(excursion),
+        "calibration_reach": calibration,
         "within_limits": bool(within_limits),
         "redrawn": redrawn,
         "q0": x0.tolist(),
