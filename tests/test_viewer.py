@@ -1,0 +1,395 @@
+"""Browser replay (synergy_pin.viewer): standalone HTML, headless rendering, live server, errors."""
+
+from __future__ import annotations
+
+import base64
+import errno
+import os
+import re
+import shutil
+import signal
+import subprocess
+import tempfile
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import synergy_pin as sp
+from synergy_pin import signals, viewer
+from synergy_pin.exceptions import InvalidInputError
+from synergy_pin.kinematics import ee_positions
+from synergy_pin.synergies import Solution, SynergySet
+from synergy_pin.trajectory import Trajectory
+from synergy_pin.tasks import circle_targets
+
+umsgpack = pytest.importorskip("umsgpack")  # ships with meshcat
+
+FPS = 30
+N_REACHES = 3
+# Each reach lasts 1 s: 31 frames at 30 fps, then a 0.5 s pause (15 frames) before the next.
+FRAMES = N_REACHES * 31 + (N_REACHES - 1) * 15
+ROOT = f"/meshcat/{viewer.ROOT}"
+
+# Colours of the bundled planar arm (models/planar_arm_2dof.urdf) and of the skeleton.
+ARM_BLUE = (0.20, 0.45, 0.80)
+ARM_ORANGE = (0.90, 0.50, 0.15)
+
+
+@pytest.fixture(scope="module")
+def planar() -> sp.Robot:
+    return sp.Robot.load("planar_arm_2dof")
+
+
+@pytest.fixture(scope="module")
+def synergies(planar: sp.Robot) -> SynergySet:
+    return SynergySet.explore(planar, signals.lowpass_random(planar, 30, seed=0))
+
+
+@pytest.fixture(scope="module")
+def solutions(planar: sp.Robot, synergies: SynergySet) -> list:
+    return synergies.solve_many(ee_targets=circle_targets(planar)[:N_REACHES])
+
+
+@pytest.fixture(scope="module")
+def planar_html(planar: sp.Robot, solutions: list, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("replay") / "planar.html"
+    returned = viewer.replay(planar, solutions, out, fps=FPS)
+    assert Path(returned) == out.resolve()
+    return out
+
+
+# ------------------------------------------------------------------ helpers
+_COMMAND = re.compile(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)")
+
+
+def decode_commands(html: str) -> list[dict]:
+    """The meshcat commands a static HTML file replays (base64 msgpack blobs)."""
+    return [umsgpack.unpackb(base64.b64decode(blob)) for blob in _COMMAND.findall(html)]
+
+
+def animation_of(commands: list[dict]) -> dict[str, dict]:
+    """path -> {track name -> track} of the single set_animation command."""
+    anims = [c for c in commands if c["type"] == "set_animation"]
+    assert len(anims) == 1, f"expected one set_animation command, found {len(anims)}"
+    return {a["path"]: {t["name"]: t for t in a["clip"]["tracks"]} for a in anims[0]["animations"]}
+
+
+def expected_placement(robot: sp.Robot, x: np.ndarray, geometry: str) -> pin.SE3:
+    data = robot.model.createData()
+    gdata = pin.GeometryData(robot.visual_model)
+    pin.forwardKinematics(robot.model, data, robot.to_configuration(x))
+    pin.updateGeometryPlacements(robot.model, data, robot.visual_model, gdata)
+    return gdata.oMg[robot.visual_model.getGeometryId(geometry)]
+
+
+def chromium_binary() -> str | None:
+    found = shutil.which("chromium")
+    if found:
+        return found
+    return "/usr/bin/chromium" if os.access("/usr/bin/chromium", os.X_OK) else None
+
+
+def _chromium(binary: str, html: Path, png: Path, timing: list[str], limit: float) -> subprocess.CompletedProcess | None:
+    """One headless screenshot; ``None`` if Chromium had not finished after ``limit`` seconds."""
+    with tempfile.TemporaryDirectory(prefix="synergy-pin-chromium-") as profile:
+        cmd = [
+            binary, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+            "--disable-background-networking", "--disable-component-update", "--disable-sync",
+            # Chromium warns that its automatic software-WebGL fallback is going away; opt in.
+            "--enable-unsafe-swiftshader",
+            f"--user-data-dir={profile}", f"--screenshot={png}", "--window-size=800,600",
+            *timing, html.resolve().as_uri(),
+        ]
+        # A session of its own, so a hung browser goes down with all its helper processes.
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+        try:
+            out, err = proc.communicate(timeout=limit)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+            return None
+        return subprocess.CompletedProcess(cmd, proc.returncode, out, err)
+
+
+def screenshot(html: Path, png: Path) -> np.ndarray:
+    """Render ``html`` in headless Chromium; return the RGB image (H, W, 3) in [0, 1].
+
+    Chromium runs with a 3 s virtual-time budget. On a heavy page (the UR5's
+    10 MB of meshes) that budget sometimes never runs out (about one run in
+    four here); the picture is then taken with a real-time limit instead.
+    """
+    import matplotlib.image as mpimg
+
+    binary = chromium_binary()
+    if binary is None:
+        pytest.skip("no chromium binary on this machine (install it with .ci/install-browser)")
+    proc = _chromium(binary, html, png, ["--virtual-time-budget=3000"], limit=20)
+    if proc is None:
+        proc = _chromium(binary, html, png, ["--timeout=8000"], limit=60)
+    if proc is None:
+        pytest.fail("headless chromium did not finish (20 s with a virtual-time budget, then 60 s)")
+    assert png.is_file(), f"chromium wrote no screenshot (exit {proc.returncode}): {proc.stderr[-2000:]}"
+    return mpimg.imread(str(png))[..., :3]
+
+
+def colour_pixels(img: np.ndarray, rgb: tuple[float, float, float], hue_tol: float = 0.035) -> int:
+    """Pixels whose hue matches ``rgb`` (shading changes brightness, not hue) and that are not greyish."""
+    from matplotlib.colors import rgb_to_hsv
+
+    hsv = rgb_to_hsv(np.clip(img, 0.0, 1.0))
+    h0 = rgb_to_hsv(np.array(rgb, dtype=float))[0]
+    dh = np.abs(hsv[..., 0] - h0)
+    dh = np.minimum(dh, 1.0 - dh)
+    return int(np.count_nonzero((dh < hue_tol) & (hsv[..., 1] > 0.35) & (hsv[..., 2] > 0.25)))
+
+
+# -------------------------------------------------------------------- tests
+def test_html_is_standalone_and_holds_the_animation(planar, solutions, planar_html):
+    html = planar_html.read_text(encoding="utf-8")
+    assert html.lstrip().lower().startswith("<!doctype html>")
+    assert "new MeshCat.Viewer" in html  # the viewer's JavaScript is inlined
+    assert not re.search(r"<script[^>]+src=", html), "the HTML must not load scripts from elsewhere"
+    assert not re.search(r"""(?:src|href)=["']https?://""", html)
+    assert not list(planar_html.parent.glob(".planar.html.*")), "temporary file left behind"
+
+    cmds = decode_commands(html)
+    objects = {c["path"] for c in cmds if c["type"] == "set_object"}
+    for k in range(N_REACHES):
+        assert f"{ROOT}/targets/reach_{k}/ball" in objects
+        assert f"{ROOT}/paths/reach_{k}/line" in objects
+    visuals = [g.name for g in planar.visual_model.geometryObjects]
+    for name in visuals:
+        assert f"{ROOT}/robot/visuals/{name}" in objects
+
+    # The animation comes after the whole scene, so a browser loads meshes first.
+    assert cmds[-1]["type"] == "set_animation"
+    anim = animation_of(cmds)
+    # One clip per moving body, per target and per path.
+    assert set(anim) == (
+        {f"{ROOT}/robot/visuals/{n}" for n in visuals}
+        | {f"{ROOT}/targets/reach_{k}" for k in range(N_REACHES)}
+        | {f"{ROOT}/paths/reach_{k}" for k in range(N_REACHES)}
+    )
+    arm = anim[f"{ROOT}/robot/visuals/upper_arm_0"]
+    keys = arm[".position"]["keys"]
+    assert [k["time"] for k in keys] == list(range(FRAMES))
+    assert len(arm[".quaternion"]["keys"]) == FRAMES
+
+    # The last frame is the end of the last executed (forward-simulated) reach.
+    final = expected_placement(planar, solutions[-1].forward.q[0, -1], "forearm_0")
+    last = anim[f"{ROOT}/robot/visuals/forearm_0"]
+    np.testing.assert_allclose(last[".position"]["keys"][-1]["value"], final.translation, atol=1e-6)
+    qx, qy, qz, qw = last[".quaternion"]["keys"][-1]["value"]
+    R = pin.Quaternion(qw, qx, qy, qz).toRotationMatrix()
+    np.testing.assert_allclose(R, final.rotation, atol=1e-6)
+    # ... and the first frame is the start posture.
+    first = expected_placement(planar, planar.q0, "forearm_0")
+    np.testing.assert_allclose(last[".position"]["keys"][0]["value"], first.translation, atol=1e-6)
+
+    # Each target shows during its own reach only; each path from its reach on.
+    second = anim[f"{ROOT}/targets/reach_1"][".visible"]["keys"]
+    assert [(k["time"], k["value"]) for k in second] == [(0, False), (46, True), (92, False), (FRAMES - 1, False)]
+    last_path = anim[f"{ROOT}/paths/reach_2"][".visible"]["keys"]
+    assert [(k["time"], k["value"]) for k in last_path] == [(0, False), (92, True), (FRAMES - 1, True)]
+
+    # The path line holds every hand position of the reach (float32 xyz).
+    line = next(c for c in cmds if c["type"] == "set_object" and c["path"] == f"{ROOT}/paths/reach_0/line")
+    attrs = line["object"]["geometries"][0]["data"]["attributes"]
+    n_samples = solutions[0].forward.q.shape[1]
+    assert len(attrs["position"]["array"].data) == n_samples * 3 * 4
+    pts = np.frombuffer(attrs["position"]["array"].data, dtype=np.float32).reshape(-1, 3)
+    hand = ee_positions(planar, solutions[0].forward.q[0])
+    np.testing.assert_allclose(pts, hand, atol=1e-6)
+
+    # The planar arm (xy plane) is seen from above: the camera sits on the +z axis
+    # (meshcat's camera frame is y-up: world (x, y, z) -> (x, z, -y)).
+    cam = [c for c in cmds if c["type"] == "set_property" and c["path"] == "/Cameras/default/rotated/<object>"]
+    pos = next(c["value"] for c in cam if c["property"] == "position")
+    assert pos[1] > 0.5 and abs(pos[0]) < 1e-6 and abs(pos[2]) < 0.01 * pos[1]
+
+
+def test_frame_rate_subsamples_simulated_time(planar, solutions, tmp_path):
+    out = viewer.replay(planar, solutions, tmp_path / "slow.html", fps=10)
+    anim = animation_of(decode_commands(Path(out).read_text(encoding="utf-8")))
+    clip = anim[f"{ROOT}/robot/visuals/forearm_0"]
+    # 11 frames per 1 s reach at 10 fps, 5 pause frames between reaches.
+    assert len(clip[".position"]["keys"]) == 3 * 11 + 2 * 5
+
+
+def test_planned_trajectory_is_used_without_forward(planar, synergies, tmp_path):
+    sol = synergies.solve(ee_target=circle_targets(planar)[4], verify=False)
+    assert sol.forward is None
+    out = viewer.replay(planar, sol, tmp_path / "planned.html")
+    anim = animation_of(decode_commands(Path(out).read_text(encoding="utf-8")))
+    keys = anim[f"{ROOT}/robot/visuals/forearm_0"][".position"]["keys"]
+    assert len(keys) == 31
+    final = expected_placement(planar, sol.trajectory.q[0, -1], "forearm_0")
+    np.testing.assert_allclose(keys[-1]["value"], final.translation, atol=1e-6)
+
+
+def test_headless_chromium_renders_the_arm(planar_html, tmp_path):
+    img = screenshot(planar_html, tmp_path / "planar.png")
+    assert img.shape[:2] == (600, 800)
+    assert float(img.std()) > 0.02, "blank frame"
+    blue = colour_pixels(img, ARM_BLUE)
+    orange = colour_pixels(img, ARM_ORANGE)
+    # meshcat's default sky is blue too: the arm is visible, not the whole frame.
+    assert 800 < blue < 0.2 * img.shape[0] * img.shape[1], f"upper arm (blue) not visible: {blue} pixels"
+    assert orange > 800, f"forearm (orange) not visible: {orange} pixels"
+    # A target ball or a hand path in a reach colour (red, green or purple).
+    marks = sum(colour_pixels(img, viewer._PALETTE[k]) for k in range(N_REACHES))
+    assert marks > 50, f"no target or hand path visible: {marks} pixels"
+
+
+def reach_of(robot: sp.Robot, dq: np.ndarray, n_steps: int = 60) -> Solution:
+    """A planned-only Solution moving q0 -> q0 + dq in 1 s (no synergies needed)."""
+    t = np.linspace(0.0, 1.0, n_steps + 1)
+    s = 10 * t**3 - 15 * t**4 + 6 * t**5
+    q = robot.q0 + s[:, None] * dq
+    traj = Trajectory(t, q[None], np.zeros_like(q)[None], np.zeros_like(q)[None])
+    zero = np.zeros(1)
+    u = np.zeros((n_steps + 1, robot.nv))
+    return Solution(q[-1], ee_positions(robot, q[-1]), zero, zero, u, u, traj, None, 0.0, 0.0, None, None, True)
+
+
+def test_example_robot_data_meshes_load_and_render(tmp_path):
+    ur5 = sp.Robot.load("ur5")
+    assert ur5.visual_model is not None and ur5.visual_model.ngeoms == 7
+    # shoulder.dae holds two meshes, one with three materials: meshcat 0.3.2's
+    # browser code would drop that one, so the replay sends one document per mesh.
+    shoulder = ur5.visual_model.geometryObjects[ur5.visual_model.getGeometryId("shoulder_link_0")]
+    parts = viewer._collada_parts(shoulder.meshPath)
+    assert parts is not None and len(parts) == 2
+    for part in parts:
+        assert part.text.count("<instance_geometry") == 1
+        assert part.text.count("<geometry ") == 1
+    base = ur5.visual_model.geometryObjects[ur5.visual_model.getGeometryId("base_link_0")]
+    assert viewer._collada_parts(base.meshPath) is None  # drawn fine as it is
+
+    sol = reach_of(ur5, np.array([0.3, -0.4, 0.5, 0.0, 0.3, 0.0]))
+    out = Path(viewer.replay(ur5, sol, tmp_path / "ur5.html"))
+    cmds = decode_commands(out.read_text(encoding="utf-8"))
+    meshes = [c for c in cmds if c["type"] == "set_object" and "/robot/visuals/" in c["path"]]
+    for g in ur5.visual_model.geometryObjects:
+        node = f"{ROOT}/robot/visuals/{g.name}"
+        mine = [c for c in meshes if c["path"] == node or c["path"].startswith(node + "/part_")]
+        assert mine, f"{g.name} not in the scene"
+        assert all(c["object"]["object"]["format"] == "dae" and c["object"]["object"]["data"] for c in mine)
+    assert len(animation_of(cmds)) == 7 + 2  # 7 bodies, 1 target, 1 path
+
+    img = screenshot(out, tmp_path / "ur5.png")
+    from matplotlib.colors import rgb_to_hsv
+
+    dark = int(np.count_nonzero(rgb_to_hsv(np.clip(img, 0, 1))[..., 2] < 0.3))
+    assert dark > 3000, f"the UR5's black joint housings are not visible: {dark} dark pixels"
+
+
+def test_robot_without_visuals_gets_a_skeleton(solutions, tmp_path):
+    bare = sp.Robot.load("planar_arm_2dof")
+    bare.visual_model = None
+    out = Path(viewer.replay(bare, solutions, tmp_path / "bare.html"))
+    cmds = decode_commands(out.read_text(encoding="utf-8"))
+    objects = {c["path"] for c in cmds if c["type"] == "set_object"}
+    assert not any("/robot/visuals/" in p for p in objects)
+    assert f"{ROOT}/skeleton/joint_1/ball" in objects
+    assert f"{ROOT}/skeleton/joint_1/link_to_2" in objects  # shoulder -> elbow
+    assert f"{ROOT}/skeleton/joint_2/link_to_hand" in objects  # elbow -> hand
+    assert f"{ROOT}/paths/reach_0/line" in objects
+    anim = animation_of(cmds)
+    assert len(anim[f"{ROOT}/skeleton/joint_2"][".position"]["keys"]) == FRAMES
+
+    img = screenshot(out, tmp_path / "bare.png")
+    blue = colour_pixels(img, ARM_BLUE)
+    assert 300 < blue < 0.2 * img.shape[0] * img.shape[1], f"skeleton links not visible: {blue} pixels"
+    assert colour_pixels(img, ARM_ORANGE) > 100, "skeleton hand not visible"
+
+
+def test_live_mode_serves_on_loopback(planar, solutions, capsys):
+    url = viewer.replay(planar, solutions[:1])
+    try:
+        assert url.startswith("http://127.0.0.1:")
+        assert url in capsys.readouterr().out
+        with urllib.request.urlopen(url, timeout=10) as resp:
+            assert resp.status == 200
+            assert b"<html" in resp.read().lower()
+    finally:
+        stopped = viewer.close(url)
+    assert stopped == 1
+    assert viewer.close(url) == 0
+
+
+@pytest.fixture
+def no_expensive_work(monkeypatch):
+    """Fail loudly if replay gets past validation."""
+
+    def boom(*args, **kwargs):
+        raise AssertionError("replay did expensive work before validating html_path")
+
+    monkeypatch.setattr(viewer, "_plan", boom)
+    monkeypatch.setattr(viewer, "_start_server", boom)
+
+
+@pytest.mark.parametrize("case", ["missing-folder", "is-a-folder", "trailing-slash"])
+def test_bad_html_path_is_rejected_up_front(planar, solutions, tmp_path, no_expensive_work, case):
+    path = {
+        "missing-folder": tmp_path / "no" / "such" / "replay.html",
+        "is-a-folder": tmp_path,
+        "trailing-slash": str(tmp_path / "replay.html") + "/",
+    }[case]
+    with pytest.raises(InvalidInputError, match="cannot write the replay"):
+        viewer.replay(planar, solutions, path)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_permission_denied_is_rejected_up_front(planar, solutions, tmp_path, no_expensive_work, monkeypatch):
+    def denied(*args, **kwargs):
+        raise PermissionError(errno.EACCES, "Permission denied")
+
+    # Root may write anywhere, so simulate the refusal where the temp file is created.
+    monkeypatch.setattr(tempfile, "mkstemp", denied)
+    with pytest.raises(InvalidInputError, match="Permission denied"):
+        viewer.replay(planar, solutions, tmp_path / "replay.html")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root ignores folder permissions")
+def test_read_only_folder_is_rejected(planar, solutions, tmp_path, no_expensive_work):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        with pytest.raises(InvalidInputError):
+            viewer.replay(planar, solutions, locked / "replay.html")
+        assert list(locked.iterdir()) == []
+    finally:
+        locked.chmod(0o700)
+
+
+def test_failure_mid_way_leaves_no_file(planar, solutions, tmp_path, monkeypatch):
+    def broken(*args, **kwargs):
+        raise RuntimeError("scene failed")
+
+    monkeypatch.setattr(viewer, "_build_scene", broken)
+    with pytest.raises(RuntimeError, match="scene failed"):
+        viewer.replay(planar, solutions, tmp_path / "replay.html")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "solutions_arg, fps, match",
+    [([], 30, "no solutions"), (["x"], 30, "not a Solution"), (None, 0, "fps"), (None, float("nan"), "fps")],
+)
+def test_bad_arguments(planar, solutions, tmp_path, solutions_arg, fps, match):
+    sols = solutions if solutions_arg is None else solutions_arg
+    with pytest.raises(InvalidInputError, match=match):
+        viewer.replay(planar, sols, tmp_path / "replay.html", fps=fps)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_solutions_of_another_robot_are_rejected(solutions, tmp_path):
+    three = sp.Robot.load("planar_arm_2dof", locked_joints=["elbow"], q0=[0.5])
+    with pytest.raises(InvalidInputError, match="another robot"):
+        viewer.replay(three, solutions, tmp_path / "replay.html")
