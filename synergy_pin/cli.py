@@ -223,6 +223,47 @@ def _pad(ee: list[list[float]], syn: Any) -> np.ndarray:
     return np.array(ee, dtype=float)
 
 
+def _cmd_replay(args: argparse.Namespace) -> int:
+    import time
+
+    from . import viewer
+    from .synergies import SynergySet
+
+    ee, jt = _targets(args)
+    if args.html:
+        from .fileio import check_writable
+
+        check_writable(args.html)
+    robot = _load_robot(args) if args.robot else None
+    syn = SynergySet.load(args.synergies, robot, adapt=args.adapt)
+    sols = []
+    if ee:
+        sols += syn.solve_many(ee_targets=_pad(ee, syn), verify=not args.no_verify)
+    if jt:
+        sols += syn.solve_many(q_targets=np.array(jt, dtype=float), verify=not args.no_verify)
+    for s in sols:
+        f = "not simulated" if s.err_forward_ee is None else f"err_F at the hand {s.err_forward_ee:.2e} m"
+        progress.status(f"reach to ({', '.join(f'{c:.3f}' for c in s.ee_target)}): err_P {s.err_projection:.2e}, {f}")
+    if args.html:
+        path = viewer.replay(syn.robot, sols, args.html, fps=args.fps, open_browser=args.open)
+        print(f"wrote {path} ({len(sols)} reach{'es' if len(sols) > 1 else ''}; open it in a browser, no server needed)")
+        return 0
+    url = viewer.replay(syn.robot, sols, None, fps=args.fps, open_browser=args.open)
+    print(f"open {url} in a browser to watch {len(sols)} reach{'es' if len(sols) > 1 else ''}; Ctrl-C stops the server",
+          flush=True)
+    try:
+        if args.serve_for is not None:
+            time.sleep(max(0.0, args.serve_for))
+        else:
+            while True:
+                time.sleep(3600)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        viewer.close(url)
+    return 0
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .fileio import ensure_dir
     from .reproduce import figures, format_figures, format_table1, table1
@@ -325,6 +366,26 @@ def build_parser() -> argparse.ArgumentParser:
     sol.add_argument("--out", metavar="FILE.npz", help="also write torques and trajectories to this file")
     _add_common(sol, seed=False)
     sol.set_defaults(handler=_cmd_solve)
+
+    rp = sub.add_parser(
+        "replay",
+        help="watch solved reaches in the browser (live meshcat server, or a standalone HTML file)",
+        description="Solve reaches with a saved synergy set and replay them in meshcat: the arm, the target "
+        "and the hand path, one reach after another. Without --html a viewer server starts on 127.0.0.1 and "
+        "its URL is printed; with --html a self-contained file is written that opens offline.",
+    )
+    rp.add_argument("--synergies", required=True, metavar="FILE.npz", help="a set written by 'synergy-pin synthesize'")
+    rp.add_argument("--target", nargs="+", action="append", metavar="X", help="hand target X Y [Z] in metres; repeat to play several reaches")
+    rp.add_argument("--joint-target", nargs="+", action="append", metavar="Q", help="joint target [rad | m]; repeatable")
+    rp.add_argument("--html", metavar="FILE.html", help="write a standalone offline replay here instead of starting a server")
+    rp.add_argument("--fps", type=float, default=30.0, help="animation frames per second of simulated time (default: 30)")
+    rp.add_argument("--open", action="store_true", help="also open the replay in the system's web browser")
+    rp.add_argument("--no-verify", action="store_true", help="show the planned trajectory instead of simulating the synergy controller")
+    rp.add_argument("--serve-for", type=float, metavar="SECONDS", help="stop the live server after SECONDS (default: run until Ctrl-C)")
+    _add_robot(rp, default=None)
+    rp.add_argument("--adapt", action="store_true", help="re-derive Φ = D_new(Θ) if --robot differs from the set's body")
+    _add_common(rp, seed=False)
+    rp.set_defaults(handler=_cmd_replay)
 
     rep = sub.add_parser(
         "reproduce",

@@ -126,3 +126,30 @@ def test_reproduce_figures(tmp_path: Path) -> None:
     assert sub["n_subsets"] == 100 and sub["comparison"]["reduced_worst_no_worse_than_best_subset"]
     assert "pca" in sub and "random_subsets" in sub
     assert (tmp_path / "planar_arm_synergies.npz").is_file()
+
+
+def test_replay_writes_a_standalone_html(synthesized: Path, tmp_path: Path) -> None:
+    out = tmp_path / "reach.html"
+    proc = run("replay", "--synergies", str(synthesized), "--target", "0.05", "0.5", "--target", "-0.1", "0.4",
+               "--html", str(out), "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    text = out.read_text()
+    assert text.lstrip().lower().startswith("<!doctype html") or "<html" in text[:500].lower()
+    assert "2 reaches" in proc.stdout
+
+
+def test_replay_bad_html_path(synthesized: Path, tmp_path: Path) -> None:
+    assert_one_line_error(
+        run("replay", "--synergies", str(synthesized), "--target", "0.05", "0.5", "--html", str(tmp_path / "nope" / "r.html")),
+        "does not exist",
+    )
+    assert_one_line_error(
+        run("replay", "--synergies", str(synthesized), "--target", "0.05", "0.5", "--html", str(tmp_path)),
+        "folder",
+    )
+
+
+def test_replay_live_prints_the_url(synthesized: Path) -> None:
+    proc = run("replay", "--synergies", str(synthesized), "--target", "0.05", "0.5", "--serve-for", "0.5", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    assert "http://127.0.0.1:" in proc.stdout
