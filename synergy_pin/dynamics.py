@@ -34,6 +34,48 @@ def threads_for(robot: Robot, batch: int) -> int:
     return robot.n_threads if batch >= MIN_PARALLEL_BATCH else 1
 
 
+class _CallThreads:
+    """Thread count for one-off batched calls (RNEA/ABA outside the integrator).
+
+    Keeps a running per-sample cost for 1 and ``n`` threads and uses the
+    cheaper; every 64th call tries the other count, so the choice follows the
+    machine's load (with another process on a core, 2 OpenMP threads cost ~10x
+    more than 1).
+    """
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self.cost: dict[int, float] = {}
+        self.calls = 0
+
+    def pick(self, batch: int) -> int:
+        if self.n == 1 or batch < MIN_PARALLEL_BATCH:
+            return 1
+        self.calls += 1
+        for nt in (self.n, 1):
+            if nt not in self.cost:
+                return nt
+        best = min(self.cost, key=self.cost.__getitem__)
+        if self.calls % 64 == 0:
+            return 1 if best == self.n else self.n
+        return best
+
+    def record(self, nt: int, batch: int, seconds: float) -> None:
+        if self.n == 1 or batch < MIN_PARALLEL_BATCH:
+            return
+        per = seconds / batch
+        old = self.cost.get(nt)
+        self.cost[nt] = per if old is None else 0.7 * old + 0.3 * per
+
+
+def _policy(robot: Robot) -> _CallThreads:
+    pol = getattr(robot, "_call_threads", None)
+    if pol is None or pol.n != robot.n_threads:
+        pol = _CallThreads(robot.n_threads)
+        robot._call_threads = pol  # type: ignore[attr-defined]
+    return pol
+
+
 class _ThreadChooser:
     """Picks 1 or ``n`` OpenMP threads for a long run of small parallel calls.
 
@@ -89,13 +131,22 @@ def inverse_dynamics(robot: Robot, q: ArrayLike, v: ArrayLike, a: ArrayLike) -> 
     q, v, a = (_batch(robot, n, x) for n, x in (("q", q), ("v", v), ("a", a)))
     if not (q.shape == v.shape == a.shape):
         raise InvalidInputError(f"q, v and a must have the same shape, got {q.shape}, {v.shape}, {a.shape}")
+    return _rnea(robot, q, v, a)
+
+
+def _rnea(robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64], a: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`inverse_dynamics` without the argument checks (internal hot path)."""
     shape = q.shape
     Q = np.ascontiguousarray(robot.to_configuration(q.reshape(-1, robot.nv)))
     V = np.ascontiguousarray(v.reshape(-1, robot.nv))
     A = np.ascontiguousarray(a.reshape(-1, robot.nv))
     tau = np.empty_like(V)
+    pol = _policy(robot)
+    nt = pol.pick(Q.shape[0])
+    t0 = time.perf_counter()
     # (B, n) C-contiguous arrays transposed are (n, B) column-major: no copies.
-    pin.rneaInParallel(threads_for(robot, Q.shape[0]), robot.pool, Q.T, V.T, A.T, tau.T)
+    pin.rneaInParallel(nt, robot.pool, Q.T, V.T, A.T, tau.T)
+    pol.record(nt, Q.shape[0], time.perf_counter() - t0)
     if robot.has_damping:
         tau += robot.damping * V
     return tau.reshape(shape)
@@ -111,7 +162,8 @@ def forward_dynamics(robot: Robot, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -
     if robot.has_damping:
         T = T - robot.damping * V
     acc = np.empty_like(V)
-    pin.abaInParallel(threads_for(robot, Q.shape[0]), robot.pool, Q.T, V.T, T.T, acc.T)
+    nt = threads_for(robot, Q.shape[0])
+    pin.abaInParallel(nt, robot.pool, Q.T, V.T, T.T, acc.T)
     return acc.reshape(shape)
 
 

@@ -257,6 +257,8 @@ class Robot:
         self.continuous: NDArray[np.bool_] = np.zeros(self.model.nv, dtype=bool)
         self.continuous[self._chart.cont_v] = True
         self.damping: NDArray[np.float64] = np.array(self.model.damping, dtype=float).copy()
+        self._has_damping = bool(np.any(self.damping != 0.0))
+        self._any_angular = bool(np.any(self.angular))
         self.task_axes: tuple[int, ...] = self._find_task_axes()
         self._fingerprint: str | None = None
 
@@ -272,7 +274,7 @@ class Robot:
 
     @property
     def has_damping(self) -> bool:
-        return bool(np.any(self.damping != 0.0))
+        return self._has_damping
 
     @property
     def is_planar(self) -> bool:
@@ -342,7 +344,7 @@ class Robot:
     def difference(self, a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
         """``a - b`` with angle differences wrapped to (-π, π]: (..., nv) -> (..., nv)."""
         d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
-        if np.any(self.angular):
+        if self._any_angular:
             wrapped = np.pi - np.mod(np.pi - d, 2.0 * np.pi)
             d = np.where(self.angular, wrapped, d)
         return d

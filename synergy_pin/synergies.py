@@ -21,7 +21,7 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .dynamics import inverse_dynamics, simulate
+from .dynamics import _rnea, inverse_dynamics, simulate
 from .exceptions import InvalidInputError, UnreachableTargetError
 from .kinematics import ee_positions, ee_velocities, inverse_kinematics
 from .reach import Interpolator, Projector, combine, combine_about
@@ -308,7 +308,7 @@ class SynergySet:
         interp, _ = self._solver()
         disp = np.asarray(q_targets, dtype=float) - self.q0
         cont = self.robot.continuous
-        if np.any(cont):
+        if self.robot._chart.cont_v.size:
             disp[:, cont] = self.robot.difference(q_targets, self.q0)[:, cont]
         A = interp.solve(disp)
         return A, combine_about(A, self.theta.q, self.q0), combine(A, self.theta.v), combine(A, self.theta.a)
@@ -318,13 +318,11 @@ class SynergySet:
         robot = self.robot
         _, proj = self._solver()
         A, q, v, acc = self.interpolate(qt)
-        u_tilde = inverse_dynamics(robot, q, v, acc)
+        u_tilde = _rnea(robot, q, v, acc)
         B, err_p = proj.project(u_tilde)
-        d_end = robot.difference(qt, q[:, -1])  # wrapped angles
-        d_start = robot.difference(q[:, 0], self.q0)
-        err_i = np.sqrt(
-            np.sum(d_end**2, 1) + np.sum(v[:, -1] ** 2, 1) + np.sum(d_start**2, 1) + np.sum(v[:, 0] ** 2, 1)
-        )
+        # Boundary residuals at T (angles wrapped) and at 0: positions, then velocities.
+        res = np.concatenate([robot.difference(qt, q[:, -1]), v[:, -1], q[:, 0] - self.q0, v[:, 0]], axis=1)
+        err_i = np.sqrt(np.einsum("ij,ij->i", res, res))
         out: dict[str, NDArray[np.float64]] = {"err_interpolation": err_i, "err_projection": err_p}
         if verify:
             u = combine(B, self.phi)
