@@ -68,6 +68,19 @@ def _add_robot(p: argparse.ArgumentParser, default: str | None = "planar_arm_2do
     )
 
 
+def _add_reaches(p: argparse.ArgumentParser, no_verify_help: str) -> None:
+    """Arguments shared by the commands that solve reaches with a saved set."""
+    p.add_argument("--synergies", required=True, metavar="FILE.npz", help="a set written by 'synergy-pin synthesize'")
+    p.add_argument("--target", nargs="+", action="append", metavar="X",
+                   help="hand target X Y [Z] in metres; repeat for several reaches")
+    p.add_argument("--joint-target", nargs="+", action="append", metavar="Q",
+                   help="joint target, one value per joint [rad | m]; repeatable")
+    _add_robot(p, default=None)
+    p.add_argument("--adapt", action="store_true",
+                   help="if --robot differs from the set's body, re-derive Φ = D_new(Θ) instead of refusing")
+    p.add_argument("--no-verify", action="store_true", help=no_verify_help)
+
+
 def _load_robot(args: argparse.Namespace) -> Any:
     from .robot import Robot
 
@@ -156,12 +169,11 @@ def _targets(args: argparse.Namespace) -> tuple[list[list[float]], list[list[flo
     return ee, jt
 
 
-def _cmd_solve(args: argparse.Namespace) -> int:
-    from .fileio import atomic_path, check_writable
+def _solve_requested(args: argparse.Namespace) -> tuple[Any, list[Any]]:
+    """Load ``--synergies`` (with ``--robot``/``--adapt``) and solve every requested target."""
     from .synergies import SynergySet
 
     ee, jt = _targets(args)
-    out = check_writable(args.out) if args.out else None
     robot = _load_robot(args) if args.robot else None
     syn = SynergySet.load(args.synergies, robot, adapt=args.adapt)
     verify = not args.no_verify
@@ -170,6 +182,16 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         sols += syn.solve_many(ee_targets=_pad(ee, syn), verify=verify)
     if jt:
         sols += syn.solve_many(q_targets=np.array(jt, dtype=float), verify=verify)
+    return syn, sols
+
+
+def _cmd_solve(args: argparse.Namespace) -> int:
+    from .fileio import atomic_path, check_writable
+
+    _targets(args)
+    out = check_writable(args.out) if args.out else None
+    syn, sols = _solve_requested(args)
+    verify = not args.no_verify
     if args.json:
         print(json.dumps([s.to_dict() for s in sols], indent=2))
     else:
@@ -227,20 +249,13 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     import time
 
     from . import viewer
-    from .synergies import SynergySet
 
-    ee, jt = _targets(args)
+    _targets(args)
     if args.html:
         from .fileio import check_writable
 
         check_writable(args.html)
-    robot = _load_robot(args) if args.robot else None
-    syn = SynergySet.load(args.synergies, robot, adapt=args.adapt)
-    sols = []
-    if ee:
-        sols += syn.solve_many(ee_targets=_pad(ee, syn), verify=not args.no_verify)
-    if jt:
-        sols += syn.solve_many(q_targets=np.array(jt, dtype=float), verify=not args.no_verify)
+    syn, sols = _solve_requested(args)
     for s in sols:
         f = "not simulated" if s.err_forward_ee is None else f"err_F at the hand {s.err_forward_ee:.2e} m"
         progress.status(f"reach to ({', '.join(f'{c:.3f}' for c in s.ee_target)}): err_P {s.err_projection:.2e}, {f}")
@@ -356,12 +371,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Solve point-to-point reaches from the set's start posture, at rest at both ends, by "
         "mixing its synergies. Prints the interpolation, projection and forward errors (joints and hand).",
     )
-    sol.add_argument("--synergies", required=True, metavar="FILE.npz", help="a set written by 'synergy-pin synthesize'")
-    sol.add_argument("--target", nargs="+", action="append", metavar="X", help="hand target X Y [Z] in metres; repeat for several reaches")
-    sol.add_argument("--joint-target", nargs="+", action="append", metavar="Q", help="joint target, one value per joint [rad | m]; repeatable")
-    _add_robot(sol, default=None)
-    sol.add_argument("--adapt", action="store_true", help="if --robot differs from the set's body, re-derive Φ = D_new(Θ) instead of refusing")
-    sol.add_argument("--no-verify", action="store_true", help="skip the forward simulation (err_F is then not computed)")
+    _add_reaches(sol, "skip the forward simulation (err_F is then not computed)")
     sol.add_argument("--json", action="store_true", help="print the solutions as JSON")
     sol.add_argument("--out", metavar="FILE.npz", help="also write torques and trajectories to this file")
     _add_common(sol, seed=False)
@@ -374,16 +384,11 @@ def build_parser() -> argparse.ArgumentParser:
         "and the hand path, one reach after another. Without --html a viewer server starts on 127.0.0.1 and "
         "its URL is printed; with --html a self-contained file is written that opens offline.",
     )
-    rp.add_argument("--synergies", required=True, metavar="FILE.npz", help="a set written by 'synergy-pin synthesize'")
-    rp.add_argument("--target", nargs="+", action="append", metavar="X", help="hand target X Y [Z] in metres; repeat to play several reaches")
-    rp.add_argument("--joint-target", nargs="+", action="append", metavar="Q", help="joint target [rad | m]; repeatable")
+    _add_reaches(rp, "show the planned trajectory instead of simulating the synergy controller")
     rp.add_argument("--html", metavar="FILE.html", help="write a standalone offline replay here instead of starting a server")
     rp.add_argument("--fps", type=float, default=30.0, help="animation frames per second of simulated time (default: 30)")
     rp.add_argument("--open", action="store_true", help="also open the replay in the system's web browser")
-    rp.add_argument("--no-verify", action="store_true", help="show the planned trajectory instead of simulating the synergy controller")
     rp.add_argument("--serve-for", type=float, metavar="SECONDS", help="stop the live server after SECONDS (default: run until Ctrl-C)")
-    _add_robot(rp, default=None)
-    rp.add_argument("--adapt", action="store_true", help="re-derive Φ = D_new(Θ) if --robot differs from the set's body")
     _add_common(rp, seed=False)
     rp.set_defaults(handler=_cmd_replay)
 
