@@ -49,16 +49,40 @@ MODELS_DIR: Path = _models_dir()
 
 # Sensible defaults for the example-robot-data arms we test against. ``lock`` lists
 # joints frozen with ``pin.buildReducedModel`` (grippers are not part of reaching).
+# ``q0`` is a "ready" posture in joint coordinates (nv values; continuous joints
+# as unwrapped angles): hand in front of the base with the elbow bent (the arms'
+# usual "ready" poses), every joint at least ``workspace_span`` inside its limits
+# and the hand Jacobian well conditioned (smallest/largest singular value 0.41
+# for ur5, 0.49 panda, 0.65 kinova, 0.42 z1). ``workspace_span`` [rad] is
+# the half-width of the joint box around q0 that exploration, development grids
+# and held-out reaches cover. example-robot-data's own postures are poor starts:
+# ur5's is stretched out near a singularity, kinova's lies outside its joint
+# limits (it would be clipped onto them) and z1's sits 0.26 rad from two limits.
 ERD_DEFAULTS: dict[str, dict[str, Any]] = {
     "ur3": {"end_effector": "tool0"},
-    "ur5": {"end_effector": "tool0"},
+    "ur5": {
+        "end_effector": "tool0",
+        "q0": [0.0, -1.5707963267948966, 1.5707963267948966, -1.5707963267948966, -1.5707963267948966, 0.0],
+        "workspace_span": 0.5,
+    },
     "ur10": {"end_effector": "tool0"},
     "panda": {
         "end_effector": "panda_hand_tcp",
         "lock": ["panda_finger_joint1", "panda_finger_joint2"],
+        "q0": [0.0, -0.7853981633974483, 0.0, -2.356194490192345, 0.0, 1.5707963267948966, 0.7853981633974483],
+        "workspace_span": 0.5,
     },
-    "kinova": {"end_effector": "j2s6s200_end_effector"},
-    "z1": {"end_effector": "gripperStator", "lock": ["jointGripper"]},
+    "kinova": {
+        "end_effector": "j2s6s200_end_effector",
+        "q0": [-1.5707963267948966, 3.3, 1.9, 0.0, 4.6, 0.0],
+        "workspace_span": 0.5,
+    },
+    "z1": {
+        "end_effector": "gripperStator",
+        "lock": ["jointGripper"],
+        "q0": [0.0, 1.5, -1.0, -0.54, 0.0, 0.0],
+        "workspace_span": 0.5,
+    },
     "double_pendulum": {"end_effector": "link2"},
     "double_pendulum_continuous": {"end_effector": "link2"},
 }

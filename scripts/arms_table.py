@@ -1,0 +1,220 @@
+#!/usr/bin/env python3
+"""Synthesize synergies on every supported arm and print one Markdown table.
+
+For each arm this runs the pipeline of ``synergy-pin synthesize`` through the
+Python API:
+
+1. ``Robot.load(arm)`` (model card: start posture ``q0``, workspace span, locked
+   gripper joints);
+2. ``K`` exploration signals, minimum-jerk (:func:`synergy_pin.signals.minimum_jerk`)
+   and/or low-passed random torques (:func:`synergy_pin.signals.lowpass_random`),
+   T = 1 s, N = ``--steps``;
+3. the full set ``SynergySet.explore``;
+4. ``synthesis.develop`` with ``target_error = 1e-3`` [N·m·s^½] over a workspace
+   grid of ``--grid`` targets, capped at ``--max-synergies``;
+5. ``cli.held_out_report``: 25 forward-simulated reaches to targets off the grid.
+
+Columns: arm, joints (nv), exploration class and number of signals, synergies
+reached at the target (``≥cap (mean err_P X)`` when the cap stopped development
+first), mean projection error err_P over the grid [N·m·s^½], held-out
+err_forward_ee mean and max [m, m/s combined as in the paper's error], and the
+wall time of the whole pipeline for that row [s].
+
+``--classes both`` (default, about 5 minutes on 2 cores) gives one row per arm
+and exploration class; ``--classes best`` runs, per arm, only the class listed
+in ``BEST`` (about half the time).
+
+Examples::
+
+    python scripts/arms_table.py                          # all arms, both classes
+    python scripts/arms_table.py --arms ur5 --classes minimum-jerk
+    python scripts/arms_table.py --readme README.md --json results/arms.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import sys
+import time
+import warnings
+from pathlib import Path
+from typing import Any
+
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:  # run from a source checkout without installing
+    sys.path.insert(0, str(ROOT))
+
+from synergy_pin import Robot, signals  # noqa: E402
+from synergy_pin.cli import held_out_report  # noqa: E402
+from synergy_pin.synergies import SynergySet  # noqa: E402
+from synergy_pin.synthesis import develop  # noqa: E402
+
+ARMS = ["planar_arm_2dof", "planar_arm_3dof", "ur5", "panda", "kinova", "z1"]
+CLASSES = ["minimum-jerk", "random"]
+#: Exploration class that did best per arm in the full run recorded in README.md ("## Arms"):
+#: minimum-jerk everywhere. It reached err_P < 1e-3 with fewer synergies than random
+#: exploration (as many on planar_arm_3dof, with a lower held-out error) on every arm
+#: but the 2-DOF one (8 vs 7, with a 10x lower held-out error),
+#: and solved held-out reaches as well or better (z1: within 15 %, with 24 instead of 34
+#: synergies); on ur5, panda and kinova random exploration did not reach the target in 40.
+BEST = {
+    "planar_arm_2dof": "minimum-jerk",
+    "planar_arm_3dof": "minimum-jerk",
+    "ur5": "minimum-jerk",
+    "panda": "minimum-jerk",
+    "kinova": "minimum-jerk",
+    "z1": "minimum-jerk",
+}
+TARGET_ERROR = 1e-3
+START, END = "<!-- arms-table:start -->", "<!-- arms-table:end -->"
+
+
+def log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def run_one(arm: str, kind: str, args: argparse.Namespace) -> dict[str, Any]:
+    """The synthesize pipeline for one arm and exploration class; returns one table row."""
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        robot = Robot.load(arm)
+    if kind == "minimum-jerk":
+        sig = signals.minimum_jerk(robot, args.n_explore, n_steps=args.steps, seed=args.seed)
+    else:
+        sig = signals.lowpass_random(robot, args.n_explore, n_steps=args.steps, seed=args.seed)
+    t_sig = time.perf_counter()
+    full = SynergySet.explore(robot, sig)
+    t_explore = time.perf_counter()
+
+    def on_step(step: Any) -> None:
+        log(f"  [{arm} / {kind}] {step.n_synergies:3d} synergies: mean err_P {step.mean_error:.3e} "
+            f"(max {step.max_error:.2e})  {time.perf_counter() - t0:6.1f} s")
+
+    dev = develop(full, target_error=TARGET_ERROR, max_synergies=args.max_synergies,
+                  grid_size=args.grid, seed=args.seed, on_step=on_step)
+    t_dev = time.perf_counter()
+    held = held_out_report(dev.synergies, args.seed)
+    t_end = time.perf_counter()
+    s = dev.summary()
+    row = {
+        "arm": arm,
+        "nv": robot.nv,
+        "end_effector": robot.end_effector,
+        "q0": robot.q0.tolist(),
+        "workspace_span": robot.workspace_span,
+        "exploration": kind,
+        "n_explore": sig.n_signals,
+        "n_synergies": s["n_synergies"],
+        "converged": bool(dev.converged),
+        "max_synergies": args.max_synergies,
+        "mean_err_projection": s["mean_err_projection"],
+        "max_err_projection": s["max_err_projection"],
+        "grid_size": s["grid_size"],
+        "held_out": held,
+        "held_out_err_forward_ee_mean": held["err_forward_ee_mean"],
+        "held_out_err_forward_ee_max": held["err_forward_ee_max"],
+        "wall_time_s": t_end - t0,
+        "times_s": {
+            "signals": t_sig - t0,
+            "explore": t_explore - t_sig,
+            "develop": t_dev - t_explore,
+            "held_out": t_end - t_dev,
+        },
+    }
+    log(f"  [{arm} / {kind}] done: {row['n_synergies']} synergies, mean err_P {row['mean_err_projection']:.2e}, "
+        f"held-out err_F hand mean {row['held_out_err_forward_ee_mean']:.2e} m, {row['wall_time_s']:.1f} s")
+    return row
+
+
+def markdown(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
+    head = (
+        "| arm | joints (nv) | exploration | synergies at err_P < 1e-3 | mean err_P (grid) "
+        "| held-out err_F hand mean [m] | held-out err_F hand max [m] | wall time [s] |"
+    )
+    lines = [head, "|" + "---|" * 8]
+    for r in rows:
+        if r["converged"]:
+            reached = f"{r['n_synergies']}"
+        else:
+            reached = f"≥{r['max_synergies']} (mean err_P {r['mean_err_projection']:.1e})"
+        lines.append(
+            f"| {r['arm']} | {r['nv']} | {r['exploration']} × {r['n_explore']} | {reached} "
+            f"| {r['mean_err_projection']:.2e} | {r['held_out_err_forward_ee_mean']:.2e} "
+            f"| {r['held_out_err_forward_ee_max']:.2e} | {r['wall_time_s']:.1f} |"
+        )
+    short = sorted({(r["arm"], r["grid_size"]) for r in rows if r["grid_size"] != args.grid})
+    dropped = (" (" + ", ".join(f"{a}: {g}, the rest failed inverse kinematics from q0" for a, g in short) + ")") if short else ""
+    note = (
+        f"\nSeed {args.seed}; T = 1 s, N = {args.steps} steps; development grid of {args.grid} targets{dropped}, "
+        f"cap {args.max_synergies} synergies; "
+        "held-out: 25 forward-simulated reaches off the grid (`cli.held_out_report`). "
+        "err_P in N·m·s^½; err_F hand combines the final hand position [m] and velocity [m/s]."
+    )
+    return "\n".join(lines) + "\n" + note
+
+
+def replace_in_readme(path: Path, table: str) -> None:
+    text = path.read_text()
+    pattern = re.compile(re.escape(START) + r".*?" + re.escape(END), re.S)
+    if not pattern.search(text):
+        raise SystemExit(f"{path}: markers {START} ... {END} not found; add them where the table goes")
+    new = pattern.sub(lambda _: f"{START}\n{table}\n{END}", text, count=1)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(new)
+    os.replace(tmp, path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--arms", nargs="+", default=ARMS, metavar="ARM", help=f"arms to run (default: {' '.join(ARMS)})")
+    p.add_argument("--classes", default="both", choices=["both", "best", *CLASSES],
+                   help="exploration classes: both (default), best (per-arm choice in BEST), or one class")
+    p.add_argument("--n-explore", type=int, default=90, metavar="K", help="exploration signals per run (default: 90)")
+    p.add_argument("--max-synergies", type=int, default=40, metavar="M", help="cap on the synergies (default: 40)")
+    p.add_argument("--grid", type=int, default=900, metavar="G", help="workspace grid size (default: 900)")
+    p.add_argument("--steps", type=int, default=1000, metavar="N", help="time steps per reach (default: 1000)")
+    p.add_argument("--seed", type=int, default=0, help="seed for every random draw (default: 0)")
+    p.add_argument("--readme", type=Path, metavar="README.md",
+                   help=f"replace the text between {START} and {END} in this file with the table")
+    p.add_argument("--json", type=Path, metavar="PATH", help="also write every row (and its details) as JSON")
+    args = p.parse_args(argv)
+    for a in args.arms:
+        if a not in ARMS:
+            log(f"note: '{a}' is not one of the table's arms ({', '.join(ARMS)}); running it anyway")
+    rows = []
+    t_all = time.perf_counter()
+    for arm in args.arms:
+        if args.classes == "both":
+            kinds = CLASSES
+        elif args.classes == "best":
+            kinds = [BEST.get(arm, "minimum-jerk")]
+        else:
+            kinds = [args.classes]
+        for kind in kinds:
+            log(f"{arm}: {kind} exploration ({args.n_explore} signals)")
+            rows.append(run_one(arm, kind, args))
+    total = time.perf_counter() - t_all
+    table = markdown(rows, args)
+    print(table)
+    log(f"total wall time {total:.1f} s")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        payload = {"seed": args.seed, "n_explore": args.n_explore, "max_synergies": args.max_synergies,
+                   "grid": args.grid, "steps": args.steps, "target_error": TARGET_ERROR,
+                   "total_wall_time_s": total, "rows": rows}
+        args.json.write_text(json.dumps(payload, indent=2))
+        log(f"wrote {args.json}")
+    if args.readme:
+        replace_in_readme(args.readme, table)
+        log(f"updated the table in {args.readme}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
