@@ -18,12 +18,12 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from .exceptions import InvalidInputError
+from .exceptions import InvalidInputError, SimulationError
 from .robot import Robot
 from .trajectory import Trajectory, midpoint_samples, time_grid
 from .validation import as_float_array, count, positive
 
-__all__ = ["inverse_dynamics", "forward_dynamics", "simulate", "gravity_torque"]
+__all__ = ["inverse_dynamics", "forward_dynamics", "simulate", "gravity_torque", "damping_rate"]
 
 #: Below this many samples per call, one thread beats OpenMP's start-up cost.
 MIN_PARALLEL_BATCH = 64
@@ -174,6 +174,35 @@ def gravity_torque(robot: Robot, q: ArrayLike) -> NDArray[np.float64]:
     return inverse_dynamics(robot, q, z, z)
 
 
+#: RK4's stability limit on the real axis is h·λ ≈ 2.785; keep a margin.
+RK4_STABLE_H_LAMBDA = 2.5
+
+
+def damping_rate(robot: Robot, q: NDArray[np.float64]) -> float:
+    """Fastest decay rate [1/s] of the joint damping at posture ``q``: max eig of M(q)⁻¹ diag(damping).
+
+    Explicit RK4 with step h diverges once h times this rate exceeds ~2.8.
+    """
+    if not robot.has_damping:
+        return 0.0
+    import scipy.linalg
+
+    M = pin.crba(robot.model, robot.data, robot.to_configuration(np.asarray(q, dtype=float)))
+    M = np.triu(M) + np.triu(M, 1).T
+    return float(np.max(scipy.linalg.eigh(np.diag(robot.damping), M, eigvals_only=True)))
+
+
+def _check_stable(robot: Robot, x0: NDArray[np.float64], T: float, N: int) -> None:
+    rate = damping_rate(robot, x0)
+    h = T / N
+    if h * rate > RK4_STABLE_H_LAMBDA:
+        need = int(np.ceil(T * rate / RK4_STABLE_H_LAMBDA))
+        raise InvalidInputError(
+            f"{N} steps over {T:g} s are too coarse for this arm: its joint damping decays at "
+            f"{rate:.0f} 1/s, so the fixed-step RK4 would diverge; use at least {need} steps"
+        )
+
+
 def simulate(
     robot: Robot,
     torques: ArrayLike,
@@ -213,6 +242,7 @@ def simulate(
     T = positive("duration", duration)
     x0 = robot.q0 if q0 is None else robot.check_configuration("q0", q0)
     N = n1 - 1
+    _check_stable(robot, x0, T, N)
     h = T / N
     v_init = np.zeros((K, nv))
     if v0 is not None:
@@ -298,6 +328,12 @@ def simulate(
     buf, flat, nxt, zT = views[cur]
     aba(nt, pool, config(buf[0]), zT[1], torque(ut[N], buf[1]), zT[2])
     hist[N] = buf[:3]
+    if not np.all(np.isfinite(hist[N])):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(hist[N]), axis=(0, 2)))[0])
+        raise SimulationError(
+            f"the simulation of signal {bad} diverged (non-finite state); the torques may be too large "
+            f"or the step T/N = {h:.3g} s too long for this arm: use more steps"
+        )
     out_q = np.ascontiguousarray(hist[:, 0].transpose(1, 0, 2))
     out_v = np.ascontiguousarray(hist[:, 1].transpose(1, 0, 2))
     out_a = np.ascontiguousarray(hist[:, 2].transpose(1, 0, 2))

@@ -33,3 +33,7 @@ class SynergyFileError(SynergyPinError):
 
 class FingerprintMismatchError(SynergyPinError):
     """A synergy set was built for a body whose dynamics differ from the given robot."""
+
+
+class SimulationError(SynergyPinError):
+    """The forward simulation diverged (non-finite state)."""

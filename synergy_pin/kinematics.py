@@ -131,30 +131,30 @@ def inverse_kinematics(
     rng = np.random.default_rng(seed)
     m, d, f = robot.model, robot.data, robot.ee_frame_id
 
-    def solve_from(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
+    def solve_from(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], float, float]:
         x = x.copy()
         lam2 = damping**2
-        err = np.inf
+        err = best = np.inf
         for _ in range(max_iter):
             q = robot.to_configuration(x)
             J = pin.computeFrameJacobian(m, d, q, f, _LWA)[axes, :]
             pin.updateFramePlacement(m, d, f)
             e = p_target[axes] - d.oMf[f].translation[axes]
             err = float(np.linalg.norm(e))
+            best = min(best, err)
             if err < tol:
                 break
             JJt = J @ J.T + lam2 * np.eye(len(axes))
             x = np.clip(x + J.T @ np.linalg.solve(JJt, e), lo, hi)
-        return x, err
+        return x, err, best
 
     best: tuple[NDArray[np.float64], float] | None = None
-    x, err = solve_from(start)
+    x, err, closest = solve_from(start)
     if err < tol:
         return x
-    closest = err
     for _ in range(restarts):
-        x, err = solve_from(flo + (fhi - flo) * rng.random(robot.nv))
-        closest = min(closest, err)
+        x, err, near = solve_from(flo + (fhi - flo) * rng.random(robot.nv))
+        closest = min(closest, near)
         if err < tol:
             dist = float(np.linalg.norm(robot.difference(x, start)))
             if best is None or dist < best[1]:

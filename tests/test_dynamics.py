@@ -137,3 +137,23 @@ def test_simulate_rejects_bad_input(arm: sp.Robot) -> None:
         sp.simulate(arm, ok, q0=[3.0, 1.0])
     with pytest.raises(sp.InvalidInputError, match="last axis"):
         sp.inverse_dynamics(arm, np.zeros(3), np.zeros(3), np.zeros(3))
+
+
+def test_too_coarse_steps_for_stiff_damping_are_refused(damped_arm: sp.Robot, tmp_path: Path) -> None:
+    text = (MODELS_DIR / "planar_arm_2dof.urdf").read_text()
+    text = text.replace('<axis xyz="0 0 1"/>', '<axis xyz="0 0 1"/>\n    <dynamics damping="20"/>')
+    p = tmp_path / "stiff.urdf"
+    p.write_text(text)
+    stiff = sp.Robot.load(p, end_effector="hand")
+    rate = sp.dynamics.damping_rate(stiff, stiff.q0)
+    assert rate > 400  # 20 N·m·s/rad on a 0.045 kg·m² forearm
+    with pytest.raises(sp.InvalidInputError, match="use at least"):
+        sp.simulate(stiff, np.zeros((1, 101, 2)))
+    traj = sp.simulate(stiff, np.full((1, 1001, 2), 0.1))  # fine with 1000 steps
+    assert np.all(np.isfinite(traj.q))
+    assert sp.dynamics.damping_rate(damped_arm, damped_arm.q0) < rate
+
+
+def test_divergence_is_a_clear_error(arm: sp.Robot) -> None:
+    with pytest.raises(sp.SimulationError, match="diverged"):
+        sp.simulate(arm, np.full((2, 11, 2), 1e300))
