@@ -100,6 +100,7 @@ TARGET_VS_MUJOCO = 2.5  # exploration at least this many times faster than MuJoC
 TARGET_VS_NAIVE = 20.0  # ... and than the naive Python loop
 TARGET_REACH_S = 0.5e-3  # one reach (the kernel), seconds
 TARGET_MINJERK_S = 2.0  # building 100 minimum-jerk signals, seconds
+PARK_S = 0.2  # pause before each timed block, for idle thread pools to park
 
 
 # ----------------------------------------------------------------------------- timing
@@ -161,6 +162,9 @@ class Timing:
         for r in range(self.repeats):
             k = r % len(names)
             for name in names[k:] + names[:k]:
+                # Let the previous item's thread pools (OpenMP, MuJoCo's) stop spinning first:
+                # on 2 cores a pool still busy-waiting slows whatever runs next.
+                time.sleep(PARK_S)
                 best[name] = min(best[name], _block(items[name].fn, items[name].number))
             done = r + 1
             if done < self.repeats and done >= self.min_rounds and time.perf_counter() - t0 > cap * self.cap_scale:
@@ -643,6 +647,64 @@ def bench_batch(robot: Robot, syn: SynergySet, timing: Timing, rep: Report) -> N
                    note=f"loop timed on {N_LOOP} targets, scaled"))
 
 
+def bench_synthesis(robot: Robot, timing: Timing, rep: Report) -> None:
+    """Issue 3's many small solves: development grids, forward-error maps, the subset study."""
+    from synergy_pin.comparison import evaluate_subsets, random_subsets
+    from synergy_pin.synthesis import develop, workspace_grid
+
+    say("[5] synthesis: development on a 900-target grid, forward-error map, 100 random subsets x 13 targets")
+    full = SynergySet.explore(robot, signals.lowpass_random(robot, 90, seed=0))
+    grid = workspace_grid(robot, 900)
+    dev_box: dict[str, Any] = {}
+
+    def run_develop() -> None:
+        dev_box["dev"] = develop(full, target_error=1e-3, max_synergies=12, grid=grid, seed=0)
+
+    best = timing.run("develop", {"develop": Timed(run_develop)}, cap=10.0)
+    dev = dev_box["dev"]
+    red = dev.synergies
+    n_steps = len(dev.steps)
+    say(f"    develop(): {fmt_time(best['develop'])} for {n_steps} grid evaluations "
+        f"-> {red.n_synergies} synergies, mean err_P {dev.steps[-1].mean_error:.2e}")
+    rep.add(Figure("develop", "develop() on the planar arm (90 random signals)", best["develop"], "s",
+                   fmt_time(best["develop"]), note=f"{n_steps} evaluations of {grid.size} targets"))
+
+    sub_q = grid.q[:: max(1, grid.size // 50)][:50]
+    items = {
+        "grid": Timed(lambda: red.evaluate(grid.q)),
+        "grid_loop": Timed(lambda: [red.solve(q, verify=False) for q in sub_q]),
+        "fwd_map": Timed(lambda: red.evaluate(grid.q, verify=True)),
+        "fwd_loop": Timed(lambda: [red.solve(q, verify=True) for q in sub_q[:10]]),
+    }
+    t = timing.run("grid", items, cap=15.0)
+    per_grid, per_loop = t["grid"] / grid.size, t["grid_loop"] / len(sub_q)
+    per_fwd, per_fwd_loop = t["fwd_map"] / grid.size, t["fwd_loop"] / 10
+    say(f"    projection-error map: {fmt_time(t['grid'])} for {grid.size} targets ({fmt_time(per_grid)} each); "
+        f"loop of solve(): {fmt_time(per_loop)} each -> {per_loop / per_grid:.1f}x")
+    say(f"    forward-error map:    {fmt_time(t['fwd_map'])} for {grid.size} targets, one simulation "
+        f"({fmt_time(per_fwd)} each); loop of solve(verify=True): {fmt_time(per_fwd_loop)} each "
+        f"-> {per_fwd_loop / per_fwd:.1f}x")
+    rep.add(Figure("grid_map", f"projection-error map, {grid.size} targets", t["grid"], "s", fmt_time(t["grid"]),
+                   note=f"{per_loop / per_grid:.1f}x a loop of solve()"))
+    rep.add(Figure("forward_map", f"forward-error map, {grid.size} targets", t["fwd_map"], "s", fmt_time(t["fwd_map"]),
+                   note=f"{per_fwd_loop / per_fwd:.1f}x a loop of solve(verify=True)"))
+
+    qt = np.stack([kinematics.inverse_kinematics(robot, p) for p in tasks.circle_targets(robot)])
+    idx = random_subsets(full.n_synergies, red.n_synergies, 100, seed=0)
+    items = {
+        "batched": Timed(lambda: evaluate_subsets(full, idx, qt)),
+        "loop": Timed(lambda: [full.subset(i).evaluate(qt) for i in idx]),
+    }
+    t = timing.run("subsets", items, cap=10.0)
+    a = evaluate_subsets(full, idx, qt)
+    b = np.stack([full.subset(i).evaluate(qt)["err_projection"] for i in idx])
+    rep.checks["subsets_batched_vs_loop_max_rel"] = float(np.max(np.abs(a - b) / b))
+    say(f"    subset study: batched {fmt_time(t['batched'])}, per-subset loop {fmt_time(t['loop'])} "
+        f"-> {t['loop'] / t['batched']:.1f}x (max rel. difference {rep.checks['subsets_batched_vs_loop_max_rel']:.1e})")
+    rep.add(Figure("subset_study", "subset study, 100 subsets x 13 targets", t["batched"], "s", fmt_time(t["batched"]),
+                   note=f"{t['loop'] / t['batched']:.1f}x the per-subset loop"))
+
+
 # ---------------------------------------------------------------------------- main
 def summary(rep: Report) -> str:
     rows = [("figure", "value", "target", "status")]
@@ -698,6 +760,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     mj_sig = bench_minimum_jerk(robot, timing, rep)
     syn = bench_reach(robot, mj_sig, timing, rep)
     bench_batch(robot, syn, timing, rep)
+    bench_synthesis(robot, timing, rep)
     elapsed = time.perf_counter() - t_start
     load_end = _loadavg()
     info["loadavg_end_1_5_15"] = [round(x, 2) for x in load_end]

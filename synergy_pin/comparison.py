@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.stats import spearmanr
 
-from .dynamics import inverse_dynamics
+from .dynamics import _rnea
 from .synergies import SynergySet
 from .trajectory import trapezoid_weights
 from .validation import count
@@ -37,20 +37,28 @@ def random_subsets(n_full: int, size: int, n_subsets: int, seed: int = 0) -> NDA
     return np.stack([np.sort(rng.choice(n_full, size=size, replace=False)) for _ in range(n_subsets)])
 
 
-def evaluate_subsets(full: SynergySet, subsets: NDArray[np.intp], q_targets: NDArray[np.float64]) -> NDArray[np.float64]:
+def evaluate_subsets(
+    full: SynergySet, subsets: NDArray[np.intp], q_targets: NDArray[np.float64], *, tasks_per_batch: int = 128
+) -> NDArray[np.float64]:
     """Projection errors (S, M) of each subset of ``full`` on each joint target (M, nv).
 
-    Every subset interpolates its own Θa, but D(Θa) for all S·M tasks is one
-    RNEA batch; projections reuse each subset's factorisation.
+    Every subset interpolates its own Θa; D(Θa) then goes through one RNEA
+    batch per group of subsets holding about ``tasks_per_batch`` tasks (one
+    giant batch of all S·M trajectories would stream ~60 MB through memory
+    and run slower than a loop). Projections reuse each subset's factorisation.
     """
     qt = full.targets_from(q_targets, None)
-    sets = [full.subset(idx) for idx in subsets]
-    parts = [s.interpolate(qt)[1:] for s in sets]
-    q = np.concatenate([p[0] for p in parts])
-    v = np.concatenate([p[1] for p in parts])
-    a = np.concatenate([p[2] for p in parts])
-    u = inverse_dynamics(full.robot, q, v, a).reshape(len(sets), qt.shape[0], *q.shape[1:])
-    return np.stack([s._solver()[1].project(u[i])[1] for i, s in enumerate(sets)])
+    M = qt.shape[0]
+    per = max(1, tasks_per_batch // max(M, 1))
+    out = np.empty((len(subsets), M))
+    for start in range(0, len(subsets), per):
+        sets = [full.subset(idx) for idx in subsets[start : start + per]]
+        parts = [s.interpolate(qt)[1:] for s in sets]
+        q, v, a = (np.concatenate([p[i] for p in parts]) for i in range(3))
+        u = _rnea(full.robot, q, v, a).reshape(len(sets), M, *q.shape[1:])
+        for i, s in enumerate(sets):
+            out[start + i] = s._solver()[1].project(u[i])[1]
+    return out
 
 
 def pca_set(full: SynergySet, n: int) -> SynergySet:
