@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -34,7 +33,8 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"synergy-pin: error: {message} (see '{self.prog} --help')\n")
 
 
-def _positive_float(text: str) -> float:
+def _float(text: str) -> float:
+    """A number; its range is checked by the command (so the message names the option)."""
     try:
         v = float(text)
     except ValueError:
@@ -54,7 +54,7 @@ def _add_robot(p: argparse.ArgumentParser, default: str | None = "planar_arm_2do
         default=default,
         metavar="URDF|NAME",
         help="a URDF file, a bundled model (planar_arm_2dof, planar_arm_3dof) or an example-robot-data "
-        f"arm (ur5, panda, kinova, z1, ...)" + (f"; default: {default}" if default else ""),
+        "arm (ur5, panda, kinova, z1, ...)" + (f"; default: {default}" if default else ""),
     )
     p.add_argument("--end-effector", metavar="FRAME", help="frame to reach with (default: the model's hand/tool frame)")
     p.add_argument(
@@ -355,9 +355,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_robot(syn)
     syn.add_argument("--signals", default="random", metavar="random|minimum-jerk|FILE.npy", help=_SIGNAL_HELP + " (default: random)")
     syn.add_argument("--n-explore", type=int, default=90, metavar="K", help="number of exploration signals (ignored for a .npy file; default: 90)")
-    syn.add_argument("--duration", type=_positive_float, default=1.0, metavar="T", help="reach duration T in seconds (default: 1)")
+    syn.add_argument("--duration", type=_float, default=1.0, metavar="T", help="reach duration T in seconds (default: 1)")
     syn.add_argument("--steps", type=int, default=1000, metavar="N", help="time steps per reach (default: 1000)")
-    syn.add_argument("--target-error", type=_positive_float, default=1e-3, metavar="E",
+    syn.add_argument("--target-error", type=_float, default=1e-3, metavar="E",
                      help="stop when the mean projection error over the workspace grid is below E [N·m·s^½] (default: 1e-3)")
     syn.add_argument("--max-synergies", type=int, default=12, metavar="M", help="stop at M synergies at the latest (default: 12)")
     syn.add_argument("--grid", type=int, default=900, metavar="G", help="number of workspace targets the error is measured on (default: 900)")

@@ -106,6 +106,7 @@ class SubsetStudy:
     full: NDArray[np.float64]  # (M,) full exploration set, for reference
     subset_indices: NDArray[np.intp]
     size: int
+    full_size: int  # signals in the full exploration set
 
     def summary(self) -> dict[str, Any]:
         sub_mean = self.subsets.mean(axis=1)
@@ -117,7 +118,7 @@ class SubsetStudy:
             "n_targets": int(self.subsets.shape[1]),
             "reduced": {"mean": red_mean, "max": red_max, "per_target": self.reduced.tolist()},
             "pca": {"mean": float(self.pca.mean()), "max": float(self.pca.max()), "per_target": self.pca.tolist()},
-            "full": {"mean": float(self.full.mean()), "max": float(self.full.max()), "n": None},
+            "full": {"mean": float(self.full.mean()), "max": float(self.full.max()), "n": self.full_size},
             "random_subsets": {
                 "mean_over_targets": _stats(sub_mean),
                 "max_over_targets": _stats(sub_max),
@@ -145,6 +146,4 @@ def subset_study(
     red = reduced.evaluate(qt)["err_projection"]
     pca = pca_set(full, n).evaluate(qt)["err_projection"]
     ref = full.evaluate(qt)["err_projection"]
-    study = SubsetStudy(red, sub, pca, ref, idx, n)
-    study.full_size = full.n_synergies  # type: ignore[attr-defined]
-    return study
+    return SubsetStudy(red, sub, pca, ref, idx, n, full.n_synergies)

@@ -69,10 +69,9 @@ class _CallThreads:
 
 
 def _policy(robot: Robot) -> _CallThreads:
-    pol = getattr(robot, "_call_threads", None)
+    pol = robot._call_threads
     if pol is None or pol.n != robot.n_threads:
-        pol = _CallThreads(robot.n_threads)
-        robot._call_threads = pol  # type: ignore[attr-defined]
+        pol = robot._call_threads = _CallThreads(robot.n_threads)
     return pol
 
 

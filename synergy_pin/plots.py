@@ -23,8 +23,8 @@ from .synthesis import Development  # noqa: E402
 
 __all__ = ["fig1_exploration", "fig2_development", "fig3_subsets"]
 
-_ARM = dict(color="black", lw=3.0, solid_capstyle="round", zorder=5)
-_JOINT = dict(color="black", ms=6, marker="o", ls="none", zorder=6)
+_ARM: dict[str, Any] = dict(color="black", lw=3.0, solid_capstyle="round", zorder=5)
+_JOINT: dict[str, Any] = dict(color="black", ms=6, marker="o", ls="none", zorder=6)
 
 
 def _save(fig: plt.Figure, path: str | os.PathLike[str]) -> Path:
@@ -136,6 +136,7 @@ def fig2_development(dev: Development, path: str | os.PathLike[str], *, max_pane
             ax.plot(hp[-1, i], hp[-1, j], "*", color="cyan", mec="black", ms=14, zorder=8, label="added at this step")
         ax.set_title(f"{s.n_synergies} synergies: mean err_P {s.mean_error:.1e}", fontsize=10)
     axs.flat[min(1, len(steps) - 1)].legend(loc="lower left", fontsize=8)
+    assert mesh is not None  # a development has at least one step
     fig.colorbar(mesh, ax=axs.ravel().tolist(), label="projection error err_P [N·m·s^½]", shrink=0.9, extend="min")
     if dev.forward_error_map is not None:
         ax = axs.flat[len(steps)]
@@ -170,7 +171,7 @@ def fig3_subsets(study: SubsetStudy, path: str | os.PathLike[str], *, target_lab
     ax.plot(pos, study.reduced, "o", color="tab:blue", ms=9, zorder=5, label=f"reduced set ({study.size} synergies)")
     ax.plot(pos, study.pca, "^", color="tab:green", ms=8, zorder=5, label=f"PCA of Φ0 ({study.size} components)")
     ax.plot(pos, study.full, "_", color="0.3", ms=14, mew=2, zorder=4,
-            label=f"full exploration set ({getattr(study, 'full_size', '?')} signals)")
+            label=f"full exploration set ({study.full_size} signals)")
     ax.plot([], [], "s", mfc="white", mec="black", label=f"{study.subsets.shape[0]} random subsets of size {study.size}")
     ax.set_yscale("log")
     ax.set_xticks(pos)

@@ -11,7 +11,8 @@ import numpy as np
 
 from . import signals
 from .fileio import ensure_dir, write_json
-from .progress import progress, status
+from .progress import bar as progress_bar
+from .progress import progress
 from .robot import Robot
 from .synergies import SynergySet
 from .tasks import circle_targets
@@ -154,15 +155,15 @@ def figures(
     } | {"targets": table["targets"]})
 
     full = sets["random"][1]
-    bar = progress(range(max_synergies - 1), "developing", total=max_synergies - 1)
-    steps_iter = iter(bar)
+    bar = progress_bar(max_synergies, "developing")
 
     def tick(step: Any) -> None:
-        next(steps_iter, None)
+        bar.n = step.n_synergies
+        bar.set_postfix_str(f"mean err_P {step.mean_error:.2e}")
+        bar.refresh()
 
     dev = develop(full, target_error=target_error, max_synergies=max_synergies, grid_size=grid_size, seed=seed, on_step=tick)
-    for _ in steps_iter:
-        pass
+    bar.close()
     grid_eval = dev.synergies.evaluate(dev.grid.q, verify=True)
     dev.forward_error_map = grid_eval["err_forward_ee"]
     dev.full_error_map = full.evaluate(dev.grid.q)["err_projection"]

@@ -90,6 +90,11 @@ ERD_DEFAULTS: dict[str, dict[str, Any]] = {
 _FLOATING = ("FreeFlyer", "Planar")
 
 
+def names_a_file(source: str) -> bool:
+    """True when a robot source is written as a file path (an extension or a folder in it)."""
+    return Path(source).suffix.lower() in (".urdf", ".xml") or os.sep in source or "/" in source
+
+
 def bundled_models() -> list[str]:
     """Names of the URDFs shipped in ``models/`` (without the extension)."""
     return sorted(p.stem for p in MODELS_DIR.glob("*.urdf"))
@@ -197,8 +202,7 @@ class Robot:
         package_dirs: list[str] = []
         q_ref: NDArray[np.float64] | None = None
         path = Path(src)
-        looks_like_file = path.suffix.lower() in (".urdf", ".xml") or os.sep in src or "/" in src
-        if looks_like_file or path.is_file():
+        if names_a_file(src) or path.is_file():
             if not path.is_file():
                 raise RobotLoadError(
                     f"URDF file '{src}' does not exist; give a path to a .urdf file, "
@@ -282,6 +286,7 @@ class Robot:
         self.continuous[self._chart.cont_v] = True
         self.damping: NDArray[np.float64] = np.array(self.model.damping, dtype=float).copy()
         self._has_damping = bool(np.any(self.damping != 0.0))
+        self._call_threads: Any = None  # dynamics' thread policy for one-off batched calls
         self._any_angular = bool(np.any(self.angular))
         self.task_axes: tuple[int, ...] = self._find_task_axes()
         self._fingerprint: str | None = None

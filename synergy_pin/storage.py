@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from .exceptions import FingerprintMismatchError, RobotLoadError, SynergyFileError
 from .fileio import atomic_path, check_writable, to_jsonable
-from .robot import Robot, bundled_models
+from .robot import Robot, bundled_models, names_a_file
 from .synergies import SynergySet
 from .trajectory import Trajectory
 
@@ -38,7 +38,7 @@ _ARRAYS = ("phi", "theta_q", "theta_v", "theta_a", "t", "q0")
 
 def _robot_record(robot: Robot) -> dict[str, Any]:
     src = robot.source
-    if Path(src).suffix.lower() in (".urdf", ".xml") or os.sep in src or "/" in src:
+    if names_a_file(src):
         kind, src = "file", str(Path(src).resolve())
     elif src in bundled_models():
         kind = "bundled"
@@ -74,7 +74,7 @@ def save(syn: SynergySet, path: str | os.PathLike[str]) -> Path:
         "n_synergies": syn.n_synergies,
         "info": syn.info,
     }
-    arrays = {
+    arrays: dict[str, Any] = {
         "phi": syn.phi,
         "theta_q": syn.theta.q,
         "theta_v": syn.theta.v,

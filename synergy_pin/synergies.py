@@ -125,6 +125,8 @@ class SynergySet:
         (K, N+1, nv) [N·m]; ``duration`` T [s] (default: the signals', else 1 s).
         """
         meta: dict[str, Any] = dict(info or {})
+        x0: ArrayLike | None
+        u: ArrayLike
         if isinstance(torques, Signals):
             T = torques.duration if duration is None else duration
             meta.setdefault("exploration", {"kind": torques.kind, **torques.params})
@@ -226,7 +228,7 @@ class SynergySet:
             return qt
         ee = np.atleast_2d(np.asarray(ee_targets, dtype=float))
         if ee.ndim != 2:
-            raise InvalidInputError(f"ee_target has shape {np.shape(ee_targets)}; give (3,) or (M, 3)")
+            raise InvalidInputError(f"ee_target has shape {ee.shape}; give (3,) or (M, 3)")
         return np.stack([inverse_kinematics(robot, p, x_init=self.q0) for p in ee])
 
     # ------------------------------------------------------------------ solving

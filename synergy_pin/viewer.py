@@ -627,8 +627,9 @@ def _collada_parts(path: str) -> list[_MeshFile] | None:
         return None
     scene = scenes.find(_NS + "visual_scene")
     ref = root.find(f"{_NS}scene/{_NS}instance_visual_scene")
-    if ref is not None and ref.get("url", "").startswith("#"):
-        scene = next((v for v in scenes.findall(_NS + "visual_scene") if v.get("id") == ref.get("url")[1:]), scene)
+    url = ref.get("url", "") if ref is not None else ""
+    if url.startswith("#"):
+        scene = next((v for v in scenes.findall(_NS + "visual_scene") if v.get("id") == url[1:]), scene)
     if scene is None:
         return None
     geometries = {g.get("id"): g for g in lib_geom.findall(_NS + "geometry")}
