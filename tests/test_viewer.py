@@ -39,8 +39,8 @@ ARM_ORANGE = (0.90, 0.50, 0.15)
 
 
 @pytest.fixture(scope="module")
-def planar() -> sp.Robot:
-    return sp.Robot.load("planar_arm_2dof")
+def planar(arm: sp.Robot) -> sp.Robot:
+    return arm  # the session's planar arm (conftest)
 
 
 @pytest.fixture(scope="module")
