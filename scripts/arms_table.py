@@ -12,7 +12,7 @@ Python API:
 3. the full set ``SynergySet.explore``;
 4. ``synthesis.develop`` with ``target_error = 1e-3`` [N·m·s^½] over a workspace
    grid of ``--grid`` targets, capped at ``--max-synergies``;
-5. ``cli.held_out_report``: 25 forward-simulated reaches to targets off the grid.
+5. ``synthesis.held_out_report``: 25 forward-simulated reaches to targets off the grid.
 
 Columns: arm, joints (nv), exploration class and number of signals, synergies
 reached at the target (``≥cap (mean err_P X)`` when the cap stopped development
@@ -49,7 +49,7 @@ if str(ROOT) not in sys.path:  # run from a source checkout without installing
     sys.path.insert(0, str(ROOT))
 
 from synergy_pin import Robot, signals  # noqa: E402
-from synergy_pin.cli import held_out_report  # noqa: E402
+from synergy_pin.synthesis import held_out_report  # noqa: E402
 from synergy_pin.synergies import SynergySet  # noqa: E402
 from synergy_pin.synthesis import develop  # noqa: E402
 
@@ -152,7 +152,7 @@ def markdown(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
     note = (
         f"\nSeed {args.seed}; T = 1 s, N = {args.steps} steps; development grid of {args.grid} targets{dropped}, "
         f"cap {args.max_synergies} synergies; "
-        "held-out: 25 forward-simulated reaches off the grid (`cli.held_out_report`). "
+        "held-out: 25 forward-simulated reaches off the grid (`synthesis.held_out_report`). "
         "err_P in N·m·s^½; err_F hand combines the final hand position [m] and velocity [m/s]."
     )
     return "\n".join(lines) + "\n" + note

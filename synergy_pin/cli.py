@@ -92,7 +92,7 @@ def _cmd_synthesize(args: argparse.Namespace) -> int:
     from . import signals
     from .fileio import check_writable
     from .synergies import SynergySet
-    from .synthesis import develop
+    from .synthesis import develop, held_out_report
     from .validation import count, positive
 
     positive("--target-error", args.target_error)
@@ -135,27 +135,6 @@ def _cmd_synthesize(args: argparse.Namespace) -> int:
     )
     print(f"wrote {out}")
     return 0
-
-
-def held_out_report(syn: Any, seed: int, n: int = 25) -> dict[str, Any]:
-    """Errors on ``n`` reaches to targets off the development grid (forward-checked)."""
-    from .synthesis import workspace_grid
-
-    g = workspace_grid(syn.robot, n, seed=seed + 1000, margin=0.05)
-    q = g.q if g.shape is None else _halton_targets(syn.robot, n, seed + 1000)
-    e = syn.evaluate(q, verify=True)
-    return {
-        "n_targets": int(q.shape[0]),
-        "seed": seed + 1000,
-        **{f"{k}_mean": float(np.mean(v)) for k, v in e.items()},
-        **{f"{k}_max": float(np.max(v)) for k, v in e.items()},
-    }
-
-
-def _halton_targets(robot: Any, n: int, seed: int) -> np.ndarray:
-    from .kinematics import sample_workspace
-
-    return sample_workspace(robot, n, seed=seed, margin=0.05)
 
 
 def _targets(args: argparse.Namespace) -> tuple[list[list[float]], list[list[float]]]:

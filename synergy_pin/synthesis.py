@@ -25,7 +25,7 @@ from .synergies import SynergySet
 from .trajectory import Trajectory
 from .validation import count, positive
 
-__all__ = ["reduce", "develop", "Development", "DevelopmentStep", "WorkspaceGrid", "workspace_grid"]
+__all__ = ["reduce", "develop", "held_out_report", "Development", "DevelopmentStep", "WorkspaceGrid", "workspace_grid"]
 
 
 @dataclass(frozen=True)
@@ -229,3 +229,24 @@ def develop(
         "history_mean": [s.mean_error for s in steps],
     }
     return Development(reduced, g, steps, tol, cap)
+
+
+def held_out_report(syn: SynergySet, seed: int, n: int = 25) -> dict[str, Any]:
+    """Errors (mean and max) on ``n`` forward-checked reaches to targets off the development grid.
+
+    Targets come from the Halton sample with seed ``seed + 1000`` (margin 5%);
+    for redundant arms they are resolved by IK as in :func:`workspace_grid`.
+    A two-joint arm's development grid is regular, so its Halton postures are
+    off it already and are used directly.
+    """
+    if syn.robot.nv == 2:
+        q = sample_workspace(syn.robot, n, seed=seed + 1000, margin=0.05)
+    else:
+        q = workspace_grid(syn.robot, n, seed=seed + 1000, margin=0.05).q
+    e = syn.evaluate(q, verify=True)
+    return {
+        "n_targets": int(q.shape[0]),
+        "seed": seed + 1000,
+        **{f"{k}_mean": float(np.mean(v)) for k, v in e.items()},
+        **{f"{k}_max": float(np.max(v)) for k, v in e.items()},
+    }
