@@ -1,18 +1,16 @@
 #!/usr/bin/env python3
 """Synthesize synergies on every supported arm and print one Markdown table.
 
-For each arm this runs the pipeline of ``synergy-pin synthesize`` through the
-Python API:
+For each arm this runs ``synergy_pin.synthesize``, the pipeline of
+``synergy-pin synthesize``:
 
 1. ``Robot.load(arm)`` (model card: start posture ``q0``, workspace span, locked
    gripper joints);
-2. ``K`` exploration signals, minimum-jerk (:func:`synergy_pin.signals.minimum_jerk`)
-   and/or low-passed random torques (:func:`synergy_pin.signals.lowpass_random`),
-   T = 1 s, N = ``--steps``;
-3. the full set ``SynergySet.explore``;
-4. ``synthesis.develop`` with ``target_error = 1e-3`` [N·m·s^½] over a workspace
+2. ``K`` exploration signals, minimum-jerk and/or low-passed random torques,
+   T = 1 s, N = ``--steps``, and the full set they give;
+3. development with ``target_error = 1e-3`` [N·m·s^½] over a workspace
    grid of ``--grid`` targets, capped at ``--max-synergies``;
-5. ``synthesis.held_out_report``: 25 forward-simulated reaches to targets off the grid.
+4. the held-out report: 25 forward-simulated reaches to targets off the grid.
 
 Columns: arm, joints (nv), exploration class and number of signals, synergies
 reached at the target (``≥cap (mean err_P X)`` when the cap stopped development
@@ -48,10 +46,7 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:  # run from a source checkout without installing
     sys.path.insert(0, str(ROOT))
 
-from synergy_pin import Robot, signals  # noqa: E402
-from synergy_pin.synthesis import held_out_report  # noqa: E402
-from synergy_pin.synergies import SynergySet  # noqa: E402
-from synergy_pin.synthesis import develop  # noqa: E402
+from synergy_pin import DevelopmentSettings, Exploration, Robot, synthesize  # noqa: E402
 
 ARMS = ["planar_arm_2dof", "planar_arm_3dof", "ur5", "panda", "kinova", "z1"]
 CLASSES = ["minimum-jerk", "random"]
@@ -83,23 +78,19 @@ def run_one(arm: str, kind: str, args: argparse.Namespace) -> dict[str, Any]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
         robot = Robot.load(arm)
-    if kind == "minimum-jerk":
-        sig = signals.minimum_jerk(robot, args.n_explore, n_steps=args.steps, seed=args.seed)
-    else:
-        sig = signals.lowpass_random(robot, args.n_explore, n_steps=args.steps, seed=args.seed)
-    t_sig = time.perf_counter()
-    full = SynergySet.explore(robot, sig)
-    t_explore = time.perf_counter()
 
     def on_step(step: Any) -> None:
         log(f"  [{arm} / {kind}] {step.n_synergies:3d} synergies: mean err_P {step.mean_error:.3e} "
             f"(max {step.max_error:.2e})  {time.perf_counter() - t0:6.1f} s")
 
-    dev = develop(full, target_error=TARGET_ERROR, max_synergies=args.max_synergies,
-                  grid_size=args.grid, seed=args.seed, on_step=on_step)
-    t_dev = time.perf_counter()
-    held = held_out_report(dev.synergies, args.seed)
+    result = synthesize(
+        robot, Exploration(kind, args.n_explore, 1.0, args.steps),
+        DevelopmentSettings(TARGET_ERROR, args.max_synergies, args.grid), seed=args.seed, on_step=on_step,
+    )
     t_end = time.perf_counter()
+    dev, sig = result.development, result.signals
+    assert result.held_out is not None
+    held = result.held_out.record()
     s = dev.summary()
     row = {
         "arm": arm,
@@ -119,12 +110,7 @@ def run_one(arm: str, kind: str, args: argparse.Namespace) -> dict[str, Any]:
         "held_out_err_forward_ee_mean": held["err_forward_ee_mean"],
         "held_out_err_forward_ee_max": held["err_forward_ee_max"],
         "wall_time_s": t_end - t0,
-        "times_s": {
-            "signals": t_sig - t0,
-            "explore": t_explore - t_sig,
-            "develop": t_dev - t_explore,
-            "held_out": t_end - t_dev,
-        },
+        "times_s": dict(result.seconds),
     }
     log(f"  [{arm} / {kind}] done: {row['n_synergies']} synergies, mean err_P {row['mean_err_projection']:.2e}, "
         f"held-out err_F hand mean {row['held_out_err_forward_ee_mean']:.2e} m, {row['wall_time_s']:.1f} s")

@@ -1,4 +1,13 @@
-"""synergy-pin: motor synergies for point-to-point reaching with any URDF arm."""
+"""synergy-pin: motor synergies for point-to-point reaching with any URDF arm.
+
+The public API, in the order a user meets it::
+
+    import synergy_pin as sp
+    robot = sp.Robot.load("planar_arm_2dof")
+    result = sp.synthesize(robot, sp.Exploration("random", 90), sp.DevelopmentSettings(1e-3, 12))
+    sol = result.synergies.solve(sp.HandReach([0.1, 0.45]))
+    sp.save(result.synergies, "arm.npz")
+"""
 
 from __future__ import annotations
 
@@ -6,6 +15,7 @@ from .dynamics import forward_dynamics, gravity_torque, inverse_dynamics, simula
 from .exceptions import (
     FingerprintMismatchError,
     InvalidInputError,
+    JointLimitError,
     RobotLoadError,
     SimulationError,
     SynergyFileError,
@@ -13,12 +23,29 @@ from .exceptions import (
     UnreachableTargetError,
     UnsupportedJointError,
 )
+from .limits import JointLimits, TorqueLimits
 from .robot import Robot, bundled_models
+from .signals import Signals
+from .solver import Evaluation, Solution
+from .storage import load, read_metadata, save, save_solutions
+from .synergies import SynergySet
+from .synthesis import (
+    Development,
+    DevelopmentSettings,
+    Exploration,
+    Synthesis,
+    develop,
+    explore,
+    reduce,
+    synthesize,
+)
+from .tasks import HandReach, JointReach, Task
 from .trajectory import Trajectory
 
 __version__ = "0.1.0"
 
 __all__ = [
+    # robots and dynamics
     "Robot",
     "bundled_models",
     "Trajectory",
@@ -26,8 +53,35 @@ __all__ = [
     "forward_dynamics",
     "gravity_torque",
     "simulate",
+    # tasks and limits
+    "Task",
+    "JointReach",
+    "HandReach",
+    "JointLimits",
+    "TorqueLimits",
+    # synergies and solving
+    "Signals",
+    "SynergySet",
+    "Solution",
+    "Evaluation",
+    # synthesis
+    "synthesize",
+    "explore",
+    "develop",
+    "reduce",
+    "Exploration",
+    "DevelopmentSettings",
+    "Development",
+    "Synthesis",
+    # files
+    "save",
+    "load",
+    "read_metadata",
+    "save_solutions",
+    # errors
     "SynergyPinError",
     "InvalidInputError",
+    "JointLimitError",
     "RobotLoadError",
     "SimulationError",
     "UnsupportedJointError",

@@ -11,7 +11,6 @@ import json
 import sys
 from typing import Any, Callable, Sequence
 
-import numpy as np
 
 from . import __version__, progress
 from .exceptions import InvalidInputError, SynergyPinError
@@ -89,10 +88,10 @@ def _load_robot(args: argparse.Namespace) -> Any:
 
 # ------------------------------------------------------------------- commands
 def _cmd_synthesize(args: argparse.Namespace) -> int:
-    from . import signals
     from .fileio import check_writable
-    from .synergies import SynergySet
-    from .synthesis import develop, held_out_report
+    from .signals import kinds
+    from .storage import save
+    from .synthesis import DevelopmentSettings, Exploration, synthesize
     from .validation import count, positive
 
     positive("--target-error", args.target_error)
@@ -102,33 +101,34 @@ def _cmd_synthesize(args: argparse.Namespace) -> int:
     out = check_writable(args.out)
     robot = _load_robot(args)
     progress.status(f"robot {robot.source}: {robot.nv} joints, end effector '{robot.end_effector}'")
-    if args.signals == "random":
-        sig = signals.lowpass_random(robot, args.n_explore, duration=args.duration, n_steps=args.steps, seed=args.seed)
-    elif args.signals == "minimum-jerk":
-        sig = signals.minimum_jerk(robot, args.n_explore, duration=args.duration, n_steps=args.steps, seed=args.seed)
-    else:
-        sig = signals.from_file(robot, args.signals, duration=args.duration)
-    progress.status(f"exploring with {sig.n_signals} {sig.kind} signals ({sig.n_steps} steps, T = {sig.duration:g} s)")
-    full = SynergySet.explore(robot, sig)
+    kind, path = (args.signals, None) if args.signals in kinds() else ("file", args.signals)
+    exploration = Exploration(kind, args.n_explore, args.duration, args.steps, path)
+    development = DevelopmentSettings(args.target_error, args.max_synergies, args.grid)
     bar = progress.bar(args.max_synergies, "synthesizing synergies")
+
+    def on_stage(stage: str) -> None:
+        if stage == "explore":
+            progress.status(f"exploring with {args.signals} signals ({args.steps} steps, T = {args.duration:g} s)")
 
     def on_step(step: Any) -> None:
         bar.n = step.n_synergies
         bar.set_postfix_str(f"mean err_P {step.mean_error:.2e}")
         bar.refresh()
 
-    dev = develop(full, target_error=args.target_error, max_synergies=args.max_synergies,
-                  grid_size=args.grid, seed=args.seed, on_step=on_step)
-    bar.close()
-    held = held_out_report(dev.synergies, args.seed)
-    dev.synergies.info["held_out"] = held
-    dev.synergies.save(out)
+    try:
+        result = synthesize(robot, exploration, development, seed=args.seed, on_stage=on_stage, on_step=on_step)
+    finally:
+        bar.close()
+    save(result.synergies, out)
+    dev, sig = result.development, result.signals
     s = dev.summary()
     print(
         f"{s['n_synergies']} synergies from {sig.n_signals} {sig.kind} signals: mean projection error "
         f"{s['mean_err_projection']:.2e} (max {s['max_err_projection']:.2e}) over {s['grid_size']} workspace targets"
         + ("" if dev.converged else f" — target {args.target_error:g} not reached within {args.max_synergies} synergies")
     )
+    assert result.held_out is not None
+    held = result.held_out.record()
     print(
         f"held-out reaches ({held['n_targets']}): err_forward_ee mean {held['err_forward_ee_mean']:.2e} m, "
         f"max {held['err_forward_ee_max']:.2e} m; err_projection mean {held['err_projection_mean']:.2e}"
@@ -150,27 +150,23 @@ def _targets(args: argparse.Namespace) -> tuple[list[list[float]], list[list[flo
 
 def _solve_requested(args: argparse.Namespace) -> tuple[Any, list[Any]]:
     """Load ``--synergies`` (with ``--robot``/``--adapt``) and solve every requested target."""
-    from .synergies import SynergySet
+    from .storage import load
+    from .tasks import HandReach, JointReach
 
     ee, jt = _targets(args)
     robot = _load_robot(args) if args.robot else None
-    syn = SynergySet.load(args.synergies, robot, adapt=args.adapt)
-    verify = not args.no_verify
-    sols = []
-    if ee:
-        sols += syn.solve_many(ee_targets=_pad(ee, syn), verify=verify)
-    if jt:
-        sols += syn.solve_many(q_targets=np.array(jt, dtype=float), verify=verify)
-    return syn, sols
+    syn = load(args.synergies, robot, adapt=args.adapt)
+    tasks = [HandReach(p) for p in ee] + [JointReach(q) for q in jt]
+    return syn, syn.solve_many(tasks, verify=not args.no_verify)
 
 
 def _cmd_solve(args: argparse.Namespace) -> int:
-    from .fileio import atomic_path, check_writable
+    from .fileio import check_writable
+    from .storage import save_solutions
 
     _targets(args)
     out = check_writable(args.out) if args.out else None
     syn, sols = _solve_requested(args)
-    verify = not args.no_verify
     if args.json:
         print(json.dumps([s.to_dict() for s in sols], indent=2))
     else:
@@ -185,43 +181,10 @@ def _cmd_solve(args: argparse.Namespace) -> int:
                   f"{fmt(s.err_forward):>11}{fmt(s.err_forward_ee):>12}")
         print("units: err_I [rad, rad/s], err_P [N·m·s^½], err_F [rad, rad/s], err_F hand [m, m/s]")
     if out is not None:
-        arrays: dict[str, Any] = {
-            "t": syn.t,
-            "q_target": np.stack([s.q_target for s in sols]),
-            "ee_target": np.stack([s.ee_target for s in sols]),
-            "a": np.stack([s.a for s in sols]),
-            "b": np.stack([s.b for s in sols]),
-            "torques": np.stack([s.torques for s in sols]),
-            "torques_ideal": np.stack([s.torques_ideal for s in sols]),
-            "q_planned": np.stack([s.trajectory.q[0] for s in sols]),
-            "v_planned": np.stack([s.trajectory.v[0] for s in sols]),
-            "a_planned": np.stack([s.trajectory.a[0] for s in sols]),
-            "errors": np.array([[s.err_interpolation, s.err_projection,
-                                 np.nan if s.err_forward is None else s.err_forward,
-                                 np.nan if s.err_forward_ee is None else s.err_forward_ee] for s in sols]),
-        }
-        if verify:
-            arrays.update(
-                q_forward=np.stack([s.forward.q[0] for s in sols]),
-                v_forward=np.stack([s.forward.v[0] for s in sols]),
-                a_forward=np.stack([s.forward.a[0] for s in sols]),
-            )
-        with atomic_path(out) as tmp:
-            with open(tmp, "wb") as fh:
-                np.savez(fh, **arrays)
+        save_solutions(out, sols)
         if not args.json:
             print(f"wrote {out} (torques, planned and simulated trajectories; errors columns I, P, F, F hand)")
     return 0
-
-
-def _pad(ee: list[list[float]], syn: Any) -> np.ndarray:
-    """Hand targets as one array; 2-coordinate targets are for planar arms (validated later)."""
-    dims = {len(t) for t in ee}
-    if len(dims) > 1:
-        from .kinematics import task_target
-
-        return np.stack([task_target(syn.robot, t) for t in ee])
-    return np.array(ee, dtype=float)
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
@@ -278,14 +241,13 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 def _cmd_adapt(args: argparse.Namespace) -> int:
     from .fileio import check_writable
-    from .storage import read_metadata
-    from .synergies import SynergySet
+    from .storage import load, read_metadata, save
 
     out = check_writable(args.out)
     robot = _load_robot(args)
     old = read_metadata(args.synergies)["robot"]["fingerprint"]
-    syn = SynergySet.load(args.synergies, robot, adapt=True)
-    syn.save(out)
+    syn = load(args.synergies, robot, adapt=True)
+    save(syn, out)
     print(f"re-derived {syn.n_synergies} synergies for '{robot.source}' (fingerprint {old} -> {robot.fingerprint}): "
           f"Φ = D_new(Θ); wrote {out}")
     return 0

@@ -13,7 +13,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.stats import spearmanr
 
-from .dynamics import _rnea
+from .dynamics import inverse_dynamics
+from .exceptions import InvalidInputError
 from .synergies import SynergySet
 from .trajectory import trapezoid_weights
 from .validation import count
@@ -32,7 +33,7 @@ def random_subsets(n_full: int, size: int, n_subsets: int, seed: int = 0) -> NDA
     """``n_subsets`` random subsets (without replacement) of ``size`` indices < ``n_full``: (S, size)."""
     count("subset size", size, 1)
     if size > n_full:
-        raise ValueError(f"subset size {size} exceeds the {n_full} signals available")
+        raise InvalidInputError(f"subset size {size} exceeds the {n_full} signals available")
     rng = np.random.default_rng(seed)
     return np.stack([np.sort(rng.choice(n_full, size=size, replace=False)) for _ in range(n_subsets)])
 
@@ -47,17 +48,17 @@ def evaluate_subsets(
     giant batch of all S·M trajectories would stream ~60 MB through memory
     and run slower than a loop). Projections reuse each subset's factorisation.
     """
-    qt = full.targets_from(q_targets, None)
+    qt = full.solver.joint_batch(q_targets).q_target
     M = qt.shape[0]
     per = max(1, tasks_per_batch // max(M, 1))
     out = np.empty((len(subsets), M))
     for start in range(0, len(subsets), per):
         sets = [full.subset(idx) for idx in subsets[start : start + per]]
-        parts = [s.interpolate(qt)[1:] for s in sets]
-        q, v, a = (np.concatenate([p[i] for p in parts]) for i in range(3))
-        u = _rnea(full.robot, q, v, a).reshape(len(sets), M, *q.shape[1:])
+        plans = [s.interpolate(qt).trajectory for s in sets]
+        q, v, a = (np.concatenate([getattr(p, k) for p in plans]) for k in ("q", "v", "a"))
+        u = inverse_dynamics(full.robot, q, v, a, check=False).reshape(len(sets), M, *q.shape[1:])
         for i, s in enumerate(sets):
-            out[start + i] = s._solver()[1].project(u[i])[1]
+            out[start + i] = s.solver.projector.project(u[i])[1]
     return out
 
 
@@ -73,7 +74,7 @@ def pca_set(full: SynergySet, n: int) -> SynergySet:
     count("number of components", n, 1)
     K = full.n_synergies
     if n > K:
-        raise ValueError(f"cannot take {n} components of {K} signals")
+        raise InvalidInputError(f"cannot take {n} components of {K} signals")
     w = np.sqrt(trapezoid_weights(full.duration, full.n_steps))[:, None]
     X = (full.phi * w).reshape(K, -1)
     _, s, vt = np.linalg.svd(X, full_matrices=False)
@@ -141,9 +142,9 @@ def subset_study(
     """Compare ``reduced`` with ``n_subsets`` random subsets of ``full`` of the same size, and PCA."""
     n = reduced.n_synergies
     idx = random_subsets(full.n_synergies, n, n_subsets, seed)
-    qt = full.targets_from(q_targets, None)
+    qt = full.solver.joint_batch(q_targets).q_target
     sub = evaluate_subsets(full, idx, qt)
-    red = reduced.evaluate(qt)["err_projection"]
-    pca = pca_set(full, n).evaluate(qt)["err_projection"]
-    ref = full.evaluate(qt)["err_projection"]
+    red = reduced.evaluate(qt).err_projection
+    pca = pca_set(full, n).evaluate(qt).err_projection
+    ref = full.evaluate(qt).err_projection
     return SubsetStudy(red, sub, pca, ref, idx, n, full.n_synergies)

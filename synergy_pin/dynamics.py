@@ -7,12 +7,15 @@ URDF ``<dynamics damping>`` is parsed by Pinocchio but applied by neither
 algorithm; we add it here in both directions.
 
 All batched calls go through ``pinocchio.rneaInParallel`` / ``abaInParallel``
-on the robot's ``ModelPool`` (columns are samples).
+on a ``ModelPool`` of ``robot.n_threads`` models (columns are samples). The
+pools, the thread-count policies and the scratch data belong to this module:
+each robot gets one :class:`_Engine`, kept while the robot lives.
 """
 
 from __future__ import annotations
 
 import time
+import weakref
 
 import numpy as np
 import pinocchio as pin
@@ -20,10 +23,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from .exceptions import InvalidInputError, SimulationError
 from .robot import Robot
+from .threads import limit_blas_threads
 from .trajectory import Trajectory, midpoint_samples, time_grid
 from .validation import as_float_array, count, positive
 
-__all__ = ["inverse_dynamics", "forward_dynamics", "simulate", "gravity_torque", "damping_rate"]
+__all__ = ["inverse_dynamics", "forward_dynamics", "simulate", "gravity_torque", "mass_matrix", "damping_rate"]
 
 #: Below this many samples per call, one thread beats OpenMP's start-up cost.
 MIN_PARALLEL_BATCH = 64
@@ -68,11 +72,24 @@ class _CallThreads:
         self.cost[nt] = per if old is None else 0.7 * old + 0.3 * per
 
 
-def _policy(robot: Robot) -> _CallThreads:
-    pol = robot._call_threads
-    if pol is None or pol.n != robot.n_threads:
-        pol = robot._call_threads = _CallThreads(robot.n_threads)
-    return pol
+class _Engine:
+    """Per-robot state of the batched dynamics: the model pool, thread policy and scratch data."""
+
+    def __init__(self, robot: Robot) -> None:
+        limit_blas_threads()
+        self.pool = pin.ModelPool(robot.model, robot.n_threads)
+        self.calls = _CallThreads(robot.n_threads)
+        self.data = robot.model.createData()
+
+
+_ENGINES: "weakref.WeakKeyDictionary[Robot, _Engine]" = weakref.WeakKeyDictionary()
+
+
+def _engine(robot: Robot) -> _Engine:
+    eng = _ENGINES.get(robot)
+    if eng is None:
+        eng = _ENGINES[robot] = _Engine(robot)
+    return eng
 
 
 class _ThreadChooser:
@@ -121,31 +138,32 @@ def _batch(robot: Robot, name: str, arr: ArrayLike) -> NDArray[np.float64]:
     return a
 
 
-def inverse_dynamics(robot: Robot, q: ArrayLike, v: ArrayLike, a: ArrayLike) -> NDArray[np.float64]:
+def inverse_dynamics(
+    robot: Robot, q: ArrayLike, v: ArrayLike, a: ArrayLike, *, check: bool = True
+) -> NDArray[np.float64]:
     """The operator D: joint torques that realise a motion.
 
     ``q``, ``v``, ``a``: (..., nv) joint coordinates [rad | m], velocities and
     accelerations, all with the same shape. Returns ``tau``: (..., nv) [N·m | N].
+    ``check=False`` skips the argument checks (for callers that built the
+    arrays themselves, on the solver's hot path).
     """
-    q, v, a = (_batch(robot, n, x) for n, x in (("q", q), ("v", v), ("a", a)))
-    if not (q.shape == v.shape == a.shape):
-        raise InvalidInputError(f"q, v and a must have the same shape, got {q.shape}, {v.shape}, {a.shape}")
-    return _rnea(robot, q, v, a)
-
-
-def _rnea(robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64], a: NDArray[np.float64]) -> NDArray[np.float64]:
-    """:func:`inverse_dynamics` without the argument checks (internal hot path)."""
+    if check:
+        q, v, a = (_batch(robot, n, x) for n, x in (("q", q), ("v", v), ("a", a)))
+        if not (q.shape == v.shape == a.shape):
+            raise InvalidInputError(f"q, v and a must have the same shape, got {q.shape}, {v.shape}, {a.shape}")
+    q, v, a = np.asarray(q), np.asarray(v), np.asarray(a)
     shape = q.shape
-    Q = np.ascontiguousarray(robot.to_configuration(q.reshape(-1, robot.nv)))
+    Q = np.ascontiguousarray(robot.to_pinocchio(q.reshape(-1, robot.nv)))
     V = np.ascontiguousarray(v.reshape(-1, robot.nv))
     A = np.ascontiguousarray(a.reshape(-1, robot.nv))
     tau = np.empty_like(V)
-    pol = _policy(robot)
-    nt = pol.pick(Q.shape[0])
+    eng = _engine(robot)
+    nt = eng.calls.pick(Q.shape[0])
     t0 = time.perf_counter()
     # (B, n) C-contiguous arrays transposed are (n, B) column-major: no copies.
-    pin.rneaInParallel(nt, robot.pool, Q.T, V.T, A.T, tau.T)
-    pol.record(nt, Q.shape[0], time.perf_counter() - t0)
+    pin.rneaInParallel(nt, eng.pool, Q.T, V.T, A.T, tau.T)
+    eng.calls.record(nt, Q.shape[0], time.perf_counter() - t0)
     if robot.has_damping:
         tau += robot.damping * V
     return tau.reshape(shape)
@@ -155,14 +173,14 @@ def forward_dynamics(robot: Robot, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -
     """Joint accelerations (..., nv) from ABA with damping; inputs as :func:`inverse_dynamics`."""
     q, v, tau = (_batch(robot, n, x) for n, x in (("q", q), ("v", v), ("tau", tau)))
     shape = q.shape
-    Q = np.ascontiguousarray(robot.to_configuration(q.reshape(-1, robot.nv)))
+    Q = np.ascontiguousarray(robot.to_pinocchio(q.reshape(-1, robot.nv)))
     V = np.ascontiguousarray(v.reshape(-1, robot.nv))
     T = np.ascontiguousarray(tau.reshape(-1, robot.nv))
     if robot.has_damping:
         T = T - robot.damping * V
     acc = np.empty_like(V)
     nt = threads_for(robot, Q.shape[0])
-    pin.abaInParallel(nt, robot.pool, Q.T, V.T, T.T, acc.T)
+    pin.abaInParallel(nt, _engine(robot).pool, Q.T, V.T, T.T, acc.T)
     return acc.reshape(shape)
 
 
@@ -171,6 +189,12 @@ def gravity_torque(robot: Robot, q: ArrayLike) -> NDArray[np.float64]:
     q = _batch(robot, "q", q)
     z = np.zeros_like(q)
     return inverse_dynamics(robot, q, z, z)
+
+
+def mass_matrix(robot: Robot, q: ArrayLike) -> NDArray[np.float64]:
+    """Joint-space inertia M(q) (nv, nv) [kg·m² | kg] at one posture ``q`` (nv,), from ``pin.crba``."""
+    M = pin.crba(robot.model, _engine(robot).data, robot.to_pinocchio(np.asarray(q, dtype=float)))
+    return np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle only
 
 
 #: RK4's stability limit on the real axis is h·λ ≈ 2.785; keep a margin.
@@ -186,8 +210,7 @@ def damping_rate(robot: Robot, q: NDArray[np.float64]) -> float:
         return 0.0
     import scipy.linalg
 
-    M = pin.crba(robot.model, robot.data, robot.to_configuration(np.asarray(q, dtype=float)))
-    M = np.triu(M) + np.triu(M, 1).T
+    M = mass_matrix(robot, q)
     return float(np.max(scipy.linalg.eigh(np.diag(robot.damping), M, eigvals_only=True)))
 
 
@@ -275,14 +298,14 @@ def simulate(
     tau = np.empty((K, nv))
     Z[0] = x0
     Z[1] = v_init
-    pool = robot.pool
+    pool = _engine(robot).pool
     chooser = _ThreadChooser(threads_for(robot, K))
     damp = robot.damping if robot.has_damping else None
-    chart_identity = robot._chart.identity
+    chart_identity = robot.chart.identity
     aba = pin.abaInParallel
 
     def config(x: NDArray[np.float64]) -> NDArray[np.float64]:
-        return (x if chart_identity else robot.to_configuration(x)).T
+        return (x if chart_identity else robot.to_pinocchio(x)).T
 
     def torque(u_s: NDArray[np.float64], vs: NDArray[np.float64]) -> NDArray[np.float64]:
         if damp is None:

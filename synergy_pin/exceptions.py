@@ -1,14 +1,28 @@
 """Every error synergy-pin raises on purpose derives from :class:`SynergyPinError`.
 
 Messages say what was wrong and how to fix it; the command line prints them as a
-single line and exits with status 2.
+single line and exits with status 2. Errors about one joint or one value carry
+it as attributes too (``err.joint``, ``err.value``, ...), so programs can act
+on them without parsing the message.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 
 class SynergyPinError(Exception):
-    """Root of all synergy-pin errors."""
+    """Root of all synergy-pin errors.
+
+    Keyword arguments given at construction are kept as attributes and in
+    ``context`` (a dict), e.g. ``JointLimitError(msg, joint="elbow", value=2.9)``.
+    """
+
+    def __init__(self, message: str = "", **context: Any) -> None:
+        super().__init__(message)
+        self.context: dict[str, Any] = dict(context)
+        for key, value in context.items():
+            setattr(self, key, value)
 
 
 class InvalidInputError(SynergyPinError, ValueError):
@@ -25,6 +39,15 @@ class UnsupportedJointError(RobotLoadError):
 
 class UnreachableTargetError(SynergyPinError, ValueError):
     """A reaching target lies outside the workspace or the joint limits."""
+
+
+class JointLimitError(InvalidInputError, UnreachableTargetError):
+    """A posture lies outside the joint limits.
+
+    Attributes: ``joint`` (name), ``value``, ``lower``, ``upper`` [rad | m].
+    The same class is raised for a start posture, a joint target or any other
+    posture, so that one ``except`` catches every limit violation.
+    """
 
 
 class SynergyFileError(SynergyPinError):

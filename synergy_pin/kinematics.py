@@ -1,8 +1,9 @@
 """End-effector kinematics: positions, Jacobians, inverse kinematics, paths, workspace.
 
-All functions take joint coordinates ``x`` with ``nv`` columns (see
-:mod:`synergy_pin.robot`) and return world-frame quantities of the robot's
-end-effector frame. Positions are in metres.
+All functions take joint coordinates ``q`` with ``nv`` columns (see
+:mod:`synergy_pin.robot.chart`) and return world-frame quantities of the robot's
+end-effector frame. Positions are in metres. Each call works on Pinocchio data
+of its own, so calls are independent of each other.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ __all__ = [
     "ee_positions",
     "ee_velocities",
     "ee_jacobians",
+    "ee_jdot_qdot",
     "skeleton",
     "task_target",
     "inverse_kinematics",
@@ -33,45 +35,64 @@ __all__ = [
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
-def ee_positions(robot: Robot, x: NDArray[np.float64]) -> NDArray[np.float64]:
-    """End-effector positions. ``x``: (..., nv) [rad | m] -> (..., 3) [m]."""
-    x = np.asarray(x, dtype=float)
-    flat = robot.to_configuration(x.reshape(-1, robot.nv))
+def ee_positions(robot: Robot, q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """End-effector positions. ``q``: (..., nv) [rad | m] -> (..., 3) [m]."""
+    q = np.asarray(q, dtype=float)
+    flat = robot.to_pinocchio(q.reshape(-1, robot.nv))
     out = np.empty((flat.shape[0], 3))
-    m, d, f = robot.model, robot.data, robot.ee_frame_id
+    m, d, f = robot.model, robot.model.createData(), robot.ee_frame_id
     for i in range(flat.shape[0]):
         pin.forwardKinematics(m, d, flat[i])
         out[i] = pin.updateFramePlacement(m, d, f).translation
-    return out.reshape(x.shape[:-1] + (3,))
+    return out.reshape(q.shape[:-1] + (3,))
 
 
-def skeleton(robot: Robot, x: NDArray[np.float64]) -> NDArray[np.float64]:
-    """World positions of every joint then the end effector at posture ``x`` (nv,): (njoints, 3) [m].
+def skeleton(robot: Robot, q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """World positions of every joint then the end effector at posture ``q`` (nv,): (njoints, 3) [m].
 
     Row 0 is the base (universe origin); drawing the rows as a polyline shows the arm.
     """
-    m, d = robot.model, robot.data
-    pin.forwardKinematics(m, d, robot.to_configuration(np.asarray(x, dtype=float)))
+    m = robot.model
+    d = m.createData()
+    pin.forwardKinematics(m, d, robot.to_pinocchio(np.asarray(q, dtype=float)))
     pts = [d.oMi[j].translation.copy() for j in range(m.njoints)]
     pts.append(pin.updateFramePlacement(m, d, robot.ee_frame_id).translation.copy())
     return np.array(pts)
 
 
-def ee_jacobians(robot: Robot, x: NDArray[np.float64]) -> NDArray[np.float64]:
+def ee_jacobians(robot: Robot, q: NDArray[np.float64]) -> NDArray[np.float64]:
     """Translational end-effector Jacobians in world axes: (..., nv) -> (..., 3, nv) [m/rad]."""
-    x = np.asarray(x, dtype=float)
-    flat = robot.to_configuration(x.reshape(-1, robot.nv))
+    q = np.asarray(q, dtype=float)
+    flat = robot.to_pinocchio(q.reshape(-1, robot.nv))
     out = np.empty((flat.shape[0], 3, robot.nv))
-    m, d, f = robot.model, robot.data, robot.ee_frame_id
+    m, d, f = robot.model, robot.model.createData(), robot.ee_frame_id
     for i in range(flat.shape[0]):
         out[i] = pin.computeFrameJacobian(m, d, flat[i], f, _LWA)[:3]
-    return out.reshape(x.shape[:-1] + (3, robot.nv))
+    return out.reshape(q.shape[:-1] + (3, robot.nv))
 
 
-def ee_velocities(robot: Robot, x: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
-    """End-effector linear velocities ``J(x) v``: (..., nv), (..., nv) -> (..., 3) [m/s]."""
-    J = ee_jacobians(robot, x)
+def ee_velocities(robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """End-effector linear velocities ``J(q) v``: (..., nv), (..., nv) -> (..., 3) [m/s]."""
+    J = ee_jacobians(robot, q)
     return np.einsum("...ij,...j->...i", J, np.asarray(v, dtype=float))
+
+
+def ee_jdot_qdot(robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The hand's velocity-product acceleration ``J̇(q, v) v``: (..., nv), (..., nv) -> (..., 3) [m/s²].
+
+    Pinocchio's classical frame acceleration at zero joint acceleration (so the
+    hand acceleration is ``J q̈ + J̇ q̇``).
+    """
+    q = np.asarray(q, dtype=float)
+    flat = robot.to_pinocchio(q.reshape(-1, robot.nv))
+    vel = np.asarray(v, dtype=float).reshape(-1, robot.nv)
+    out = np.empty((flat.shape[0], 3))
+    m, d, f = robot.model, robot.model.createData(), robot.ee_frame_id
+    zero = np.zeros(robot.nv)
+    for i in range(flat.shape[0]):
+        pin.forwardKinematics(m, d, flat[i], vel[i], zero)
+        out[i] = pin.getFrameClassicalAcceleration(m, d, f, _LWA).linear
+    return out.reshape(q.shape[:-1] + (3,))
 
 
 def task_target(robot: Robot, target: ArrayLike, name: str = "ee_target") -> NDArray[np.float64]:
@@ -103,7 +124,7 @@ def inverse_kinematics(
     robot: Robot,
     target: ArrayLike,
     *,
-    x_init: ArrayLike | None = None,
+    q_init: ArrayLike | None = None,
     tol: float = 1e-10,
     max_iter: int = 300,
     damping: float = 1e-3,
@@ -113,31 +134,31 @@ def inverse_kinematics(
     """Joint posture (nv,) [rad | m] whose end effector is at ``target`` [m].
 
     Damped least squares (Levenberg-Marquardt) on the task axes, started from
-    ``x_init`` (default: ``robot.q0``), with every iterate projected into the
+    ``q_init`` (default: ``robot.q0``), with every iterate projected into the
     joint limits. If that start does not converge, up to ``restarts`` seeded
     random postures within the limits are tried. Among redundant solutions the
-    one reached from ``x_init`` is returned (damped least squares takes
+    one reached from ``q_init`` is returned (damped least squares takes
     minimum-norm steps, so it stays close to the start posture); when restarts
-    are needed, the converged solution closest to ``x_init`` wins.
+    are needed, the converged solution closest to ``q_init`` wins.
 
     Raises :class:`UnreachableTargetError` when no posture within the limits
     puts the end effector within ``tol`` metres of the target.
     """
     p_target = task_target(robot, target)
     axes = list(robot.task_axes)
-    start = robot.q0 if x_init is None else robot.check_configuration("x_init", x_init)
+    start = robot.q0 if q_init is None else robot.check_configuration("q_init", q_init)
     lo, hi = robot.lower, robot.upper
     flo, fhi = robot.finite_limits()
     rng = np.random.default_rng(seed)
-    m, d, f = robot.model, robot.data, robot.ee_frame_id
+    m, d, f = robot.model, robot.model.createData(), robot.ee_frame_id
 
-    def solve_from(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], float, float]:
-        x = x.copy()
+    def solve_from(q: NDArray[np.float64]) -> tuple[NDArray[np.float64], float, float]:
+        q = q.copy()
         lam2 = damping**2
         err = best = np.inf
         for _ in range(max_iter):
-            q = robot.to_configuration(x)
-            J = pin.computeFrameJacobian(m, d, q, f, _LWA)[axes, :]
+            q_pin = robot.to_pinocchio(q)
+            J = pin.computeFrameJacobian(m, d, q_pin, f, _LWA)[axes, :]
             pin.updateFramePlacement(m, d, f)
             e = p_target[axes] - d.oMf[f].translation[axes]
             err = float(np.linalg.norm(e))
@@ -145,20 +166,20 @@ def inverse_kinematics(
             if err < tol:
                 break
             JJt = J @ J.T + lam2 * np.eye(len(axes))
-            x = np.clip(x + J.T @ np.linalg.solve(JJt, e), lo, hi)
-        return x, err, best
+            q = np.clip(q + J.T @ np.linalg.solve(JJt, e), lo, hi)
+        return q, err, best
 
     best: tuple[NDArray[np.float64], float] | None = None
-    x, err, closest = solve_from(start)
+    q, err, closest = solve_from(start)
     if err < tol:
-        return x
+        return q
     for _ in range(restarts):
-        x, err, near = solve_from(flo + (fhi - flo) * rng.random(robot.nv))
+        q, err, near = solve_from(flo + (fhi - flo) * rng.random(robot.nv))
         closest = min(closest, near)
         if err < tol:
-            dist = float(np.linalg.norm(robot.difference(x, start)))
+            dist = float(np.linalg.norm(robot.difference(q, start)))
             if best is None or dist < best[1]:
-                best = (x, dist)
+                best = (q, dist)
     if best is None:
         raise UnreachableTargetError(
             f"end-effector target {np.round(p_target, 6).tolist()} m is out of reach of "
@@ -173,16 +194,16 @@ def inverse_kinematics(
 class PathKnots:
     """Joint-space samples of straight end-effector paths, parametrised by s ∈ [0, 1].
 
-    ``x``, ``dx``, ``ddx``: (K, S+1, nv) joint coordinates and their first and
+    ``q``, ``dq``, ``ddq``: (K, S+1, nv) joint coordinates and their first and
     second derivatives with respect to the path parameter ``s`` (knots at
     ``s = linspace(0, 1, S+1)``). ``ok``: (K,) True where the path stayed inside
     the joint limits, away from singularities and on the straight line.
     """
 
     s: NDArray[np.float64]
-    x: NDArray[np.float64]
-    dx: NDArray[np.float64]
-    ddx: NDArray[np.float64]
+    q: NDArray[np.float64]
+    dq: NDArray[np.float64]
+    ddq: NDArray[np.float64]
     ok: NDArray[np.bool_]
     p_start: NDArray[np.float64]
     p_end: NDArray[np.float64]
@@ -190,23 +211,23 @@ class PathKnots:
 
 def straight_line_paths(
     robot: Robot,
-    x_start: NDArray[np.float64],
+    q_start: NDArray[np.float64],
     p_targets: NDArray[np.float64],
     *,
     n_knots: int = 100,
     min_conditioning: float = 0.1,
     tol: float = 1e-6,
 ) -> PathKnots:
-    """Follow straight end-effector lines from ``x_start`` to each of ``p_targets``.
+    """Follow straight end-effector lines from ``q_start`` to each of ``p_targets``.
 
     The path is ``p(s) = p0 + s (p_k - p0)``. It is resolved at the
-    acceleration level in ``s``: ``x'' = J⁺ (p'' - J̇ x') `` (plus a stabilising
+    acceleration level in ``s``: ``q'' = J⁺ (p'' - J̇ q') `` (plus a stabilising
     feedback on the task error, and damping of self-motion for redundant arms),
     integrated with RK4 on ``n_knots`` steps for all K paths in lockstep. The
-    Jacobian and ``J̇ x'`` are Pinocchio's analytic ones, so ``x'`` and ``x''``
+    Jacobian and ``J̇ q'`` are Pinocchio's analytic ones, so ``q'`` and ``q''``
     are exact derivatives of the integrated path, not finite differences.
 
-    ``x_start``: (nv,) [rad | m]; ``p_targets``: (K, 3) [m].
+    ``q_start``: (nv,) [rad | m]; ``p_targets``: (K, 3) [m].
     A path is flagged not ``ok`` if it leaves the joint limits, if the task
     Jacobian's singular value ratio drops below ``min_conditioning``, or if the
     hand strays more than ``tol`` metres from the line.
@@ -215,8 +236,8 @@ def straight_line_paths(
     m_dim = len(axes)
     K = p_targets.shape[0]
     nv = robot.nv
-    m, d, f = robot.model, robot.data, robot.ee_frame_id
-    p0 = ee_positions(robot, x_start)
+    m, d, f = robot.model, robot.model.createData(), robot.ee_frame_id
+    p0 = ee_positions(robot, q_start)
     delta = p_targets - p0  # (K, 3): p'(s)
     kp, kd, kn = 400.0, 40.0, 20.0
     zeros = np.zeros(nv)
@@ -228,22 +249,22 @@ def straight_line_paths(
     pb = np.empty((K, m_dim))
     eye = np.eye(nv)
 
-    def accel(s: float, X: NDArray[np.float64], DX: NDArray[np.float64], track: bool) -> NDArray[np.float64]:
-        # Pinocchio per path (analytic J and J̇x'), then the linear algebra batched over K.
-        Q = robot.to_configuration(X)
+    def accel(s: float, q_b: NDArray[np.float64], dq_b: NDArray[np.float64], track: bool) -> NDArray[np.float64]:
+        # Pinocchio per path (analytic J and J̇q'), then the linear algebra batched over K.
+        Q = robot.to_pinocchio(q_b)
         for k in range(K):
-            pin.forwardKinematics(m, d, Q[k], DX[k], zeros)
+            pin.forwardKinematics(m, d, Q[k], dq_b[k], zeros)
             jdot[k] = pin.getFrameClassicalAcceleration(m, d, f, _LWA).linear[axes]
             pb[k] = pin.updateFramePlacement(m, d, f).translation[axes]
             Jb[k] = pin.computeFrameJacobian(m, d, Q[k], f, _LWA)[axes, :]
         JJt = Jb @ Jb.transpose(0, 2, 1)
         Jp = np.linalg.solve(JJt, Jb).transpose(0, 2, 1)  # (K, nv, m) right pseudo-inverse
         e_p = p0[axes] + s * delta[:, axes] - pb
-        e_v = delta[:, axes] - np.einsum("kij,kj->ki", Jb, DX)
+        e_v = delta[:, axes] - np.einsum("kij,kj->ki", Jb, dq_b)
         acc = np.einsum("kij,kj->ki", Jp, kp * e_p + kd * e_v - jdot)
         if nv > m_dim:
             null = eye - Jp @ Jb
-            acc -= kn * np.einsum("kij,kj->ki", null, DX)
+            acc -= kn * np.einsum("kij,kj->ki", null, dq_b)
         if track:
             sv = np.linalg.svd(Jb, compute_uv=False)
             np.minimum(conditioning, sv[:, -1] / sv[:, 0], out=conditioning)
@@ -253,32 +274,32 @@ def straight_line_paths(
     S = n_knots
     s_grid = np.linspace(0.0, 1.0, S + 1)
     h = 1.0 / S
-    X = np.empty((K, S + 1, nv))
-    DX = np.empty_like(X)
-    DDX = np.empty_like(X)
-    X[:, 0] = x_start
-    # Initial s-velocity: x'(0) = J⁺ p'(0).
-    J0 = ee_jacobians(robot, x_start)[axes, :]
-    DX[:, 0] = (np.linalg.pinv(J0) @ delta[:, axes].T).T
-    x, dx = X[:, 0].copy(), DX[:, 0].copy()
-    a1 = accel(0.0, x, dx, True)
+    Qs = np.empty((K, S + 1, nv))
+    DQ = np.empty_like(Qs)
+    DDQ = np.empty_like(Qs)
+    Qs[:, 0] = q_start
+    # Initial s-velocity: q'(0) = J⁺ p'(0).
+    J0 = ee_jacobians(robot, q_start)[axes, :]
+    DQ[:, 0] = (np.linalg.pinv(J0) @ delta[:, axes].T).T
+    q, dq = Qs[:, 0].copy(), DQ[:, 0].copy()
+    a1 = accel(0.0, q, dq, True)
     for i in range(S):
         s = s_grid[i]
-        DDX[:, i] = a1
-        a2 = accel(s + h / 2, x + h / 2 * dx, dx + h / 2 * a1, False)
-        dx2 = dx + h / 2 * a1
-        a3 = accel(s + h / 2, x + h / 2 * dx2, dx + h / 2 * a2, False)
-        dx3 = dx + h / 2 * a2
-        a4 = accel(s + h, x + h * dx3, dx + h * a3, False)
-        dx4 = dx + h * a3
-        x = x + h / 6 * (dx + 2 * dx2 + 2 * dx3 + dx4)
-        dx = dx + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
-        X[:, i + 1], DX[:, i + 1] = x, dx
-        a1 = accel(s + h, x, dx, True)
-    DDX[:, S] = a1
-    inside = np.all((X >= robot.lower - 1e-9) & (X <= robot.upper + 1e-9), axis=(1, 2))
+        DDQ[:, i] = a1
+        a2 = accel(s + h / 2, q + h / 2 * dq, dq + h / 2 * a1, False)
+        dq2 = dq + h / 2 * a1
+        a3 = accel(s + h / 2, q + h / 2 * dq2, dq + h / 2 * a2, False)
+        dq3 = dq + h / 2 * a2
+        a4 = accel(s + h, q + h * dq3, dq + h * a3, False)
+        dq4 = dq + h * a3
+        q = q + h / 6 * (dq + 2 * dq2 + 2 * dq3 + dq4)
+        dq = dq + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+        Qs[:, i + 1], DQ[:, i + 1] = q, dq
+        a1 = accel(s + h, q, dq, True)
+    DDQ[:, S] = a1
+    inside = robot.joint_limits.inside(Qs, axis=1)
     ok = inside & (conditioning >= min_conditioning) & (worst_dev <= tol)
-    return PathKnots(s_grid, X, DX, DDX, ok, p0, p_targets)
+    return PathKnots(s_grid, Qs, DQ, DDQ, ok, p0, p_targets)
 
 
 # ------------------------------------------------------------------ workspace

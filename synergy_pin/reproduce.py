@@ -4,20 +4,24 @@ from __future__ import annotations
 
 import os
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from . import signals
 from .fileio import ensure_dir, write_json
 from .progress import bar as progress_bar
 from .progress import progress
 from .robot import Robot
+from .signals import Signals
+from .solver import Solution
+from .storage import save
 from .synergies import SynergySet
+from .synthesis import DevelopmentSettings, Exploration, explore, map_errors, synthesize
 from .tasks import circle_targets
 
-__all__ = ["table1", "format_table1", "figures", "format_figures", "PAPER_TABLE1"]
+__all__ = ["table1", "format_table1", "figures", "format_figures", "PAPER_TABLE1", "Table1"]
 
 #: Orders of magnitude of the maximum errors in the paper's Table 1.
 PAPER_TABLE1: dict[str, dict[str, float]] = {
@@ -33,18 +37,31 @@ def _meets(value: float, order: float) -> bool:
     return bool(np.floor(np.log10(max(value, 1e-300)) + 0.5) <= np.log10(order))
 
 
+#: The paper's two exploration classes: Table 1's names -> signal kinds.
+CLASSES = {"minimum_jerk": "minimum-jerk", "random": "random"}
+
+
+@dataclass(frozen=True)
+class Table1:
+    """Table 1 and what it was computed from.
+
+    ``record``: the JSON written to ``table1.json``; ``explorations``: class name ->
+    (signals, full set); ``solutions``: class name -> the solved reaches to the targets.
+    """
+
+    record: dict[str, Any]
+    explorations: dict[str, tuple[Signals, SynergySet]]
+    solutions: dict[str, list[Solution]]
+
+
 def _explorations(
     robot: Robot, *, seed: int, n_minimum_jerk: int, n_random: int, duration: float, n_steps: int
-) -> dict[str, tuple[signals.Signals, SynergySet]]:
+) -> dict[str, tuple[Signals, SynergySet]]:
     """The two exploration classes of the paper on ``robot``: name -> (signals, full set)."""
-    out: dict[str, tuple[signals.Signals, SynergySet]] = {}
-    build = {
-        "minimum_jerk": lambda: signals.minimum_jerk(robot, n_minimum_jerk, duration=duration, n_steps=n_steps, seed=seed),
-        "random": lambda: signals.lowpass_random(robot, n_random, duration=duration, n_steps=n_steps, seed=seed),
-    }
-    for name, make in progress(build.items(), "exploring", total=2):
-        sig = make()
-        out[name] = (sig, SynergySet.explore(robot, sig))
+    sizes = {"minimum_jerk": n_minimum_jerk, "random": n_random}
+    out: dict[str, tuple[Signals, SynergySet]] = {}
+    for name, kind in progress(CLASSES.items(), "exploring", total=len(CLASSES)):
+        out[name] = explore(robot, Exploration(kind, sizes[name], duration, n_steps), seed=seed)
     return out
 
 
@@ -59,8 +76,8 @@ def table1(
     radius: float = 0.15,
     duration: float = 1.0,
     n_steps: int = 1000,
-    explorations: dict[str, tuple[signals.Signals, SynergySet]] | None = None,
-) -> dict[str, Any]:
+    explorations: dict[str, tuple[Signals, SynergySet]] | None = None,
+) -> Table1:
     """Table 1: maximum errors of the full exploration sets on 13 circle targets.
 
     Builds 100 minimum-jerk and 90 low-passed random signals on the planar arm,
@@ -88,8 +105,8 @@ def table1(
         },
         "targets": targets.tolist(),
         "paper_orders": PAPER_TABLE1,
-        "_sets": sets,
     }
+    solutions: dict[str, list[Solution]] = {}
     for name, (sig, syn) in sets.items():
         sols = syn.solve_many(ee_targets=targets)
         errs = {k: np.array([getattr(s, k) for s in sols]) for k in ERROR_KEYS}
@@ -102,11 +119,11 @@ def table1(
             k: _meets(entry[k], order) for k, order in PAPER_TABLE1[name].items()
         }
         result[name] = entry
-        result.setdefault("_solutions", {})[name] = sols
+        solutions[name] = sols
     result["seconds"] = time.perf_counter() - t0
     if out_dir is not None:
-        write_json(Path(out_dir) / "table1.json", {k: v for k, v in result.items() if not k.startswith("_")})
-    return result
+        write_json(Path(out_dir) / "table1.json", result)
+    return Table1(result, sets, solutions)
 
 
 def figures(
@@ -121,7 +138,7 @@ def figures(
     n_subsets: int = 100,
     duration: float = 1.0,
     n_steps: int = 1000,
-    table: dict[str, Any] | None = None,
+    table: Table1 | None = None,
     save_set: bool = True,
 ) -> dict[str, Any]:
     """Figures 1-3 of the paper and the numbers behind them, written to ``out_dir``.
@@ -136,23 +153,21 @@ def figures(
     """
     from . import plots
     from .comparison import rank_correlation, subset_study
-    from .synthesis import develop
 
     out = ensure_dir(out_dir)
     t0 = time.perf_counter()
-    robot = Robot.load("planar_arm_2dof")
     if table is None:
-        table = table1(None, robot=robot, seed=seed, n_minimum_jerk=n_minimum_jerk, n_random=n_random,
-                       duration=duration, n_steps=n_steps)
-    sols = table["_solutions"]
-    sets = table.get("_sets") or _explorations(
-        robot, seed=seed, n_minimum_jerk=n_minimum_jerk, n_random=n_random, duration=duration, n_steps=n_steps
-    )
+        table = table1(None, robot=Robot.load("planar_arm_2dof"), seed=seed, n_minimum_jerk=n_minimum_jerk,
+                       n_random=n_random, duration=duration, n_steps=n_steps)
+    sols = table.solutions
+    sets = table.explorations
+    robot = sets["random"][1].robot
     labels = {"minimum_jerk": "Minimum jerk", "random": "Low-passed random"}
     plots.fig1_exploration(robot, {k: v[1] for k, v in sets.items()}, sols, out / "fig1_exploration.png", labels=labels)
+    rec = table.record
     write_json(out / "fig1_exploration.json", {
-        name: {"per_target": table[name]["per_target"], "n_signals": table[name]["n_signals"]} for name in sets
-    } | {"targets": table["targets"]})
+        name: {"per_target": rec[name]["per_target"], "n_signals": rec[name]["n_signals"]} for name in sets
+    } | {"targets": rec["targets"]})
 
     full = sets["random"][1]
     bar = progress_bar(max_synergies, "developing")
@@ -162,12 +177,17 @@ def figures(
         bar.set_postfix_str(f"mean err_P {step.mean_error:.2e}")
         bar.refresh()
 
-    dev = develop(full, target_error=target_error, max_synergies=max_synergies, grid_size=grid_size, seed=seed, on_step=tick)
+    # The paper's development, on the random class (its Figure 2), through the one synthesis pipeline.
+    syn = synthesize(
+        robot, Exploration("random", n_random, duration, n_steps),
+        DevelopmentSettings(target_error=target_error, max_synergies=max_synergies, grid_size=grid_size),
+        seed=seed, held_out=0, explored=sets["random"], on_step=tick,
+    )
     bar.close()
-    grid_eval = dev.synergies.evaluate(dev.grid.q, verify=True)
-    dev.forward_error_map = grid_eval["err_forward_ee"]
-    dev.full_error_map = full.evaluate(dev.grid.q)["err_projection"]
-    rho = rank_correlation(grid_eval["err_projection"], grid_eval["err_forward_ee"])
+    dev = map_errors(syn.development, full)
+    assert dev.forward_error_map is not None and dev.full_error_map is not None
+    grid_err_p = dev.steps[-1].error_map
+    rho = rank_correlation(grid_err_p, dev.forward_error_map)
     plots.fig2_development(dev, out / "fig2_development.png")
     development = {
         "summary": dev.summary() | {"rank_correlation_err_projection_vs_err_forward_ee": rho},
@@ -187,7 +207,7 @@ def figures(
     subsets["paper"] = {"reduced_worst_vs_best_subset": "about equal", "mean_orders_of_magnitude_lower": 2}
     write_json(out / "subsets.json", subsets)
     if save_set:
-        dev.synergies.save(out / "planar_arm_synergies.npz")
+        save(dev.synergies, out / "planar_arm_synergies.npz")
     summary = {
         "development": development["summary"],
         "subsets": subsets["comparison"],
@@ -215,8 +235,9 @@ def format_figures(summary: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def format_table1(result: dict[str, Any]) -> str:
+def format_table1(table: Table1) -> str:
     """The table as text: our maxima beside the paper's orders of magnitude."""
+    result = table.record
     rows = [
         ("I  interpolation [rad]", "err_interpolation_max"),
         ("P  projection [N·m·s^½]", "err_projection_max"),

@@ -1,6 +1,8 @@
 """Exploration signals: the torque profiles whose responses form the full basis Θ0.
 
-Three sources, each returning a :class:`Signals` of torques (K, N+1, nv) [N·m]:
+Three sources, each returning a :class:`Signals` of torques (K, N+1, nv) [N·m],
+registered by kind for :func:`generate` (``"minimum-jerk"``, ``"random"``; a
+``.npy`` file is the kind ``"file"``):
 
 - :func:`minimum_jerk` — the hand follows minimum-jerk straight paths from the
   start posture to targets spread over the reachable workspace; the torques
@@ -19,21 +21,30 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import BPoly
 from scipy.signal import butter, sosfiltfilt
 
-from .dynamics import gravity_torque, inverse_dynamics, simulate
+from .dynamics import gravity_torque, inverse_dynamics, mass_matrix, simulate
 from .exceptions import InvalidInputError
 from .kinematics import ee_positions, sample_workspace, straight_line_paths
 from .robot import Robot
 from .trajectory import time_grid
 from .validation import as_float_array, count, positive
 
-__all__ = ["Signals", "minimum_jerk", "lowpass_random", "from_file", "minimum_jerk_profile"]
+__all__ = [
+    "Signals",
+    "minimum_jerk",
+    "lowpass_random",
+    "from_file",
+    "minimum_jerk_profile",
+    "generate",
+    "register",
+    "kinds",
+]
 
 
 @dataclass(frozen=True)
@@ -74,8 +85,8 @@ def _check_common(robot: Robot, n_signals: int, duration: float, n_steps: int, q
     K = count("number of signals", n_signals, 1)
     T = positive("duration", duration)
     N = count("n_steps", n_steps, 2)
-    x0 = robot.q0 if q0 is None else robot.check_configuration("q0", q0)
-    return K, T, N, x0
+    q_start = robot.q0 if q0 is None else robot.check_configuration("q0", q0)
+    return K, T, N, q_start
 
 
 def minimum_jerk(
@@ -99,35 +110,35 @@ def minimum_jerk(
     singularities (see :func:`~synergy_pin.kinematics.straight_line_paths`);
     more are drawn until ``n_signals`` are found.
 
-    The joint path ``x(s)`` is integrated with Pinocchio's analytic Jacobians
+    The joint path ``q(s)`` is integrated with Pinocchio's analytic Jacobians
     and interpolated between knots by quintic Hermite polynomials through
-    ``x, x', x''``; the time law ``s(t)`` is minimum jerk, so
-    ``ẋ = x'(s) ṡ`` and ``ẍ = x''(s) ṡ² + x'(s) s̈`` are exact derivatives.
-    The torques are ``D(x)``.
+    ``q, q', q''``; the time law ``s(t)`` is minimum jerk, so
+    ``q̇ = q'(s) ṡ`` and ``q̈ = q''(s) ṡ² + q'(s) s̈`` are exact derivatives.
+    The torques are ``D(q)``.
     """
-    K, T, N, x0 = _check_common(robot, n_signals, duration, n_steps, q0)
-    p0 = ee_positions(robot, x0)
-    chosen_x: list[NDArray[np.float64]] = []
-    chosen_dx: list[NDArray[np.float64]] = []
-    chosen_ddx: list[NDArray[np.float64]] = []
+    K, T, N, q_start = _check_common(robot, n_signals, duration, n_steps, q0)
+    p0 = ee_positions(robot, q_start)
+    chosen_q: list[NDArray[np.float64]] = []
+    chosen_dq: list[NDArray[np.float64]] = []
+    chosen_ddq: list[NDArray[np.float64]] = []
     targets: list[NDArray[np.float64]] = []
     s_knots = None
     drawn = 0
     for attempt in range(8):
         need = K - len(targets)
         n_cand = max(16, int(1.6 * need) + 8)
-        xs = sample_workspace(robot, n_cand, seed=seed + 7919 * attempt, margin=margin)
-        p = ee_positions(robot, xs)
+        qs = sample_workspace(robot, n_cand, seed=seed + 7919 * attempt, margin=margin)
+        p = ee_positions(robot, qs)
         p = p[np.linalg.norm(p - p0, axis=1) >= min_distance]
         drawn += p.shape[0]
         if p.shape[0] == 0:
             continue
-        knots = straight_line_paths(robot, x0, p, n_knots=n_knots)
+        knots = straight_line_paths(robot, q_start, p, n_knots=n_knots)
         s_knots = knots.s
         for k in np.flatnonzero(knots.ok)[:need]:
-            chosen_x.append(knots.x[k])
-            chosen_dx.append(knots.dx[k])
-            chosen_ddx.append(knots.ddx[k])
+            chosen_q.append(knots.q[k])
+            chosen_dq.append(knots.dq[k])
+            chosen_ddq.append(knots.ddq[k])
             targets.append(p[k])
         if len(targets) >= K:
             break
@@ -137,22 +148,22 @@ def minimum_jerk(
             f"(wanted {K}); the start posture may be too close to a joint limit or singularity"
         )
     assert s_knots is not None
-    X = np.stack(chosen_x)  # (K, S+1, nv)
+    Q = np.stack(chosen_q)  # (K, S+1, nv)
     nv = robot.nv
     # BPoly wants (knots, derivative order, values): values are the K*nv joint paths.
-    yi = np.stack([X, np.stack(chosen_dx), np.stack(chosen_ddx)], axis=2)  # (K, S+1, 3, nv)
+    yi = np.stack([Q, np.stack(chosen_dq), np.stack(chosen_ddq)], axis=2)  # (K, S+1, 3, nv)
     yi = yi.transpose(1, 2, 0, 3).reshape(len(s_knots), 3, K * nv)
     path = BPoly.from_derivatives(s_knots, yi)
     t = time_grid(T, N)
     s, ds, dds = minimum_jerk_profile(t, T)
     s = np.clip(s, 0.0, 1.0)
-    x = path(s).reshape(N + 1, K, nv)
+    q = path(s).reshape(N + 1, K, nv)
     xp = path.derivative(1)(s).reshape(N + 1, K, nv)
     xpp = path.derivative(2)(s).reshape(N + 1, K, nv)
     v = xp * ds[:, None, None]
     a = xpp * (ds**2)[:, None, None] + xp * dds[:, None, None]
-    x, v, a = (np.ascontiguousarray(y.transpose(1, 0, 2)) for y in (x, v, a))
-    torques = inverse_dynamics(robot, x, v, a)
+    q, v, a = (np.ascontiguousarray(y.transpose(1, 0, 2)) for y in (q, v, a))
+    torques = inverse_dynamics(robot, q, v, a)
     params = {
         "n_signals": K,
         "duration": T,
@@ -161,7 +172,7 @@ def minimum_jerk(
         "margin": float(margin),
         "min_distance": float(min_distance),
         "n_knots": int(n_knots),
-        "q0": x0.tolist(),
+        "q0": q_start.tolist(),
     }
     return Signals(torques, "minimum-jerk", T, params, np.stack(targets))
 
@@ -199,16 +210,14 @@ def lowpass_random(
     With ``within_limits`` (default), signals whose response leaves the joint
     limits are redrawn, so every dynamic response stays in the workspace.
     """
-    import pinocchio as pin
-
-    K, T, N, x0 = _check_common(robot, n_signals, duration, n_steps, q0)
+    K, T, N, q_start = _check_common(robot, n_signals, duration, n_steps, q0)
     fc = positive("cutoff", cutoff)
     fs = N / T
     if fc >= fs / 2:
         raise InvalidInputError(f"cutoff {fc} Hz must be below the Nyquist frequency {fs / 2:g} Hz of the grid")
     nv = robot.nv
     sos = butter(count("order", order, 1), fc, fs=fs, output="sos")
-    hold = gravity_torque(robot, x0)
+    hold = gravity_torque(robot, q_start)
     rng = np.random.default_rng(seed)
 
     def noise(n: int) -> NDArray[np.float64]:
@@ -220,15 +229,15 @@ def lowpass_random(
     if amplitude is None:
         positive("excursion", excursion)
         lo, hi = robot.workspace_box()
-        dist = np.minimum(x0 - lo, hi - x0)
+        dist = np.minimum(q_start - lo, hi - q_start)
         dist = np.where(dist > 1e-6, dist, 0.5 * (hi - lo))
         # First guess: the torque that would move joint j alone by dist_j in T.
-        M = pin.crba(robot.model, robot.data, robot.to_configuration(x0))
+        M = mass_matrix(robot, q_start)
         amp = 2.0 * dist * np.diag(M) / T**2
         # Then scale per joint until the median response reaches `excursion` of dist.
         for _ in range(calibration_rounds):
-            tr = simulate(robot, hold + amp * w0, x0, T)
-            reach = np.median(np.max(np.abs(tr.q - x0), axis=1), axis=0) / dist
+            tr = simulate(robot, hold + amp * w0, q_start, T)
+            reach = np.median(np.max(np.abs(tr.q - q_start), axis=1), axis=0) / dist
             calibration.append(reach.tolist())
             ratio = excursion / np.maximum(reach, 1e-12)
             if np.all(np.abs(ratio - 1.0) < 0.15):
@@ -246,8 +255,8 @@ def lowpass_random(
     redrawn = 0
     if within_limits:
         for _ in range(50):
-            tr = simulate(robot, torques, x0, T)
-            out = ~np.all((tr.q >= robot.lower) & (tr.q <= robot.upper), axis=(1, 2))
+            tr = simulate(robot, torques, q_start, T)
+            out = ~robot.joint_limits.inside(tr.q, axis=1)
             if not out.any():
                 break
             redrawn += int(out.sum())
@@ -268,7 +277,7 @@ def lowpass_random(
         "calibration_reach": calibration,
         "within_limits": bool(within_limits),
         "redrawn": redrawn,
-        "q0": x0.tolist(),
+        "q0": q_start.tolist(),
     }
     return Signals(torques, "random", T, params)
 
@@ -292,3 +301,53 @@ def from_file(robot: Robot, path: str | os.PathLike[str], *, duration: float = 1
     count("number of time steps in the signals file", torques.shape[1] - 1, 2)
     T = positive("duration", duration)
     return Signals(torques, "file", T, {"path": os.path.abspath(p), "n_signals": int(torques.shape[0]), "duration": T, "n_steps": int(torques.shape[1] - 1)})
+
+
+# ------------------------------------------------------------------- registry
+#: A generator: ``(robot, n_signals, *, duration, n_steps, seed, q0, **options) -> Signals``.
+Generator = Callable[..., Signals]
+
+_KINDS: dict[str, Generator] = {"minimum-jerk": minimum_jerk, "random": lowpass_random}
+
+
+def register(kind: str, generator: Generator) -> None:
+    """Make ``generate(kind, ...)`` (and ``synergy-pin synthesize --signals KIND``) use ``generator``."""
+    if not kind or kind == "file":
+        raise InvalidInputError(f"signal kind {kind!r} is reserved; choose another name")
+    _KINDS[kind] = generator
+
+
+def kinds() -> list[str]:
+    """The registered signal kinds (besides ``"file"``)."""
+    return sorted(_KINDS)
+
+
+def generate(
+    kind: str,
+    robot: Robot,
+    n_signals: int = 90,
+    *,
+    duration: float = 1.0,
+    n_steps: int = 1000,
+    seed: int = 0,
+    q0: ArrayLike | None = None,
+    path: str | os.PathLike[str] | None = None,
+    **options: Any,
+) -> Signals:
+    """Exploration signals of a registered ``kind``, or of kind ``"file"`` read from ``path``.
+
+    Returns torques (K, N+1, nv) [N·m | N] on the uniform grid over
+    [0, ``duration``] with ``n_steps`` steps; every random draw goes through
+    ``seed``. ``options`` go to the generator (e.g. ``cutoff`` for ``"random"``).
+    """
+    if kind == "file":
+        if path is None:
+            raise InvalidInputError("signal kind 'file' needs the path of a .npy file of torques")
+        return from_file(robot, path, duration=duration)
+    try:
+        gen = _KINDS[kind]
+    except KeyError:
+        raise InvalidInputError(
+            f"unknown signal kind {kind!r}; choose one of {', '.join(kinds())}, or give a .npy file"
+        ) from None
+    return gen(robot, n_signals, q0=q0, duration=duration, n_steps=n_steps, seed=seed, **options)

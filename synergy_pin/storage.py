@@ -1,6 +1,6 @@
-"""Saved synergy sets: one ``.npz`` file holding the arrays and a JSON metadata record.
+"""Saved synergy sets and solved reaches: ``.npz`` files with JSON metadata.
 
-Layout (format version 1), all arrays float64, read with ``allow_pickle=False``:
+Synergy set layout (format version 1), all arrays float64, read with ``allow_pickle=False``:
 
 - ``phi``: (K, N+1, nv) synergies [N·m]; ``theta_q``, ``theta_v``, ``theta_a``:
   (K, N+1, nv) responses and their derivatives; ``t``: (N+1,) [s]; ``q0``: (nv,);
@@ -9,6 +9,8 @@ Layout (format version 1), all arrays float64, read with ``allow_pickle=False``:
   provenance (exploration parameters, seed, proto-tasks, development history).
 
 Files are written atomically: a crash never leaves a half-written set behind.
+This module only persists; adapting a set to another body is
+:meth:`SynergySet.adapt`, which :func:`load` calls when asked to.
 """
 
 from __future__ import annotations
@@ -18,18 +20,19 @@ import json
 import os
 import zipfile
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .exceptions import FingerprintMismatchError, RobotLoadError, SynergyFileError
 from .fileio import atomic_path, check_writable, to_jsonable
-from .robot import Robot, bundled_models, names_a_file
+from .robot import Robot
+from .solver import Solution
 from .synergies import SynergySet
 from .trajectory import Trajectory
 
-__all__ = ["save", "load", "read_metadata", "FORMAT", "FORMAT_VERSION"]
+__all__ = ["save", "load", "read_metadata", "save_solutions", "FORMAT", "FORMAT_VERSION"]
 
 FORMAT = "synergy-pin synergy set"
 FORMAT_VERSION = 1
@@ -37,16 +40,9 @@ _ARRAYS = ("phi", "theta_q", "theta_v", "theta_a", "t", "q0")
 
 
 def _robot_record(robot: Robot) -> dict[str, Any]:
-    src = robot.source
-    if names_a_file(src):
-        kind, src = "file", str(Path(src).resolve())
-    elif src in bundled_models():
-        kind = "bundled"
-    else:
-        kind = "example-robot-data"
     return {
-        "source": src,
-        "source_kind": kind,
+        "source": robot.source_record,
+        "source_kind": robot.source_kind,
         "name": robot.name,
         "end_effector": robot.end_effector,
         "locked_joints": list(robot.locked_joints),
@@ -83,9 +79,52 @@ def save(syn: SynergySet, path: str | os.PathLike[str]) -> Path:
         "q0": syn.q0,
         "metadata": np.array(json.dumps(to_jsonable(meta))),
     }
+    _write_npz(target, arrays)
+    return target
+
+
+def _write_npz(target: Path, arrays: dict[str, Any]) -> None:
     with atomic_path(target) as tmp:
         with open(tmp, "wb") as fh:
             np.savez(fh, **arrays)
+
+
+def save_solutions(path: str | os.PathLike[str], solutions: Sequence[Solution]) -> Path:
+    """Write solved reaches to ``path`` (``.npz``), atomically.
+
+    Arrays, one row per reach: ``q_target`` (M, nv), ``ee_target`` (M, 3), ``a`` and ``b``
+    (M, K) the combinators α and β, ``torques`` and ``torques_ideal`` (M, N+1, nv),
+    the plan ``q_planned``/``v_planned``/``a_planned`` (M, N+1, nv), ``errors`` (M, 4)
+    with columns I, P, F, F hand (NaN when not simulated), and, when every reach
+    was simulated, ``q_forward``/``v_forward``/``a_forward``; ``t`` (N+1,) [s].
+    """
+    target = check_writable(path)
+    sols = list(solutions)
+    if not sols:
+        raise SynergyFileError("no solutions to write")
+    arrays: dict[str, Any] = {
+        "t": sols[0].trajectory.t,
+        "q_target": np.stack([s.q_target for s in sols]),
+        "ee_target": np.stack([s.ee_target for s in sols]),
+        "a": np.stack([s.alpha for s in sols]),
+        "b": np.stack([s.beta for s in sols]),
+        "torques": np.stack([s.torques for s in sols]),
+        "torques_ideal": np.stack([s.torques_ideal for s in sols]),
+        "q_planned": np.stack([s.trajectory.q[0] for s in sols]),
+        "v_planned": np.stack([s.trajectory.v[0] for s in sols]),
+        "a_planned": np.stack([s.trajectory.a[0] for s in sols]),
+        "errors": np.array([[s.err_interpolation, s.err_projection,
+                             np.nan if s.err_forward is None else s.err_forward,
+                             np.nan if s.err_forward_ee is None else s.err_forward_ee] for s in sols]),
+    }
+    forward = [s.forward for s in sols]
+    if all(f is not None for f in forward):
+        arrays.update(
+            q_forward=np.stack([f.q[0] for f in forward if f is not None]),
+            v_forward=np.stack([f.v[0] for f in forward if f is not None]),
+            a_forward=np.stack([f.a[0] for f in forward if f is not None]),
+        )
+    _write_npz(target, arrays)
     return target
 
 
@@ -169,8 +208,8 @@ def load(path: str | os.PathLike[str], robot: Robot | None = None, *, adapt: boo
 
     A robot whose dynamics fingerprint differs from the file's is refused with
     :class:`FingerprintMismatchError`, unless ``adapt=True``: then the
-    synergies are re-derived for the new body, Φ = D_new(Θ) (the paper's
-    synergies that evolve with the body; see :meth:`SynergySet.adapt`).
+    synergies are re-derived for the new body with :meth:`SynergySet.adapt`,
+    Φ = D_new(Θ) (the paper's synergies that evolve with the body).
     """
     p = Path(path)
     arrays, meta = _read(p)
@@ -190,9 +229,10 @@ def load(path: str | os.PathLike[str], robot: Robot | None = None, *, adapt: boo
             raise FingerprintMismatchError(
                 f"'{p}' was synthesized for a body with dynamics fingerprint {expected} "
                 f"('{meta['robot']['source']}'), but robot '{rob.source}' has {rob.fingerprint}; "
-                "re-derive the synergies for this body with SynergySet.load(path, robot, adapt=True) "
+                "re-derive the synergies for this body with synergy_pin.load(path, robot, adapt=True) "
                 "or 'synergy-pin adapt'"
             )
+        # Only Θ carries over (Φ belongs to the old body); record the old body's fingerprint, not rob's.
         old = SynergySet(rob, arrays["phi"], theta, q0, float(meta["duration"]), info)
-        return old.adapt(rob, previous_fingerprint=expected)
+        return old.adapt(rob).with_info(adapted_from_fingerprint=expected)
     return SynergySet(rob, arrays["phi"], theta, rob.check_configuration("q0", q0), float(meta["duration"]), info)

@@ -1,90 +1,58 @@
-"""Synergy sets and the four-step reach solver of Alessandro, Carbajal & d'Avella (2012).
+"""Synergy sets: K synergies Φ and their dynamic responses Θ, and the reach solver on them.
 
 A :class:`SynergySet` holds K synergies Φ (torque profiles) and their dynamic
 responses Θ (forward dynamics of each synergy from rest at ``q0``, with exact
-velocities and accelerations). Solving a reach q0 → qT in time T:
+velocities and accelerations). Solving a reach q0 → qT in time T takes the
+four steps of :mod:`synergy_pin.solver`:
 
-1. ``a = C⁺ d``: minimum-norm combinators so that Θa meets the boundary
-   constraints (positions and velocities at 0 and T);
-2. ``ũ = D(Θa)`` from the exact derivatives Θ̇a, Θ̈a;
-3. ``b = Φ⁺ ũ`` in the L2([0, T]) norm;
-4. (optional) forward-simulate Φb and measure where it ends.
+1. ``α = C⁺ d``: minimum-norm combinators so that Θα meets the boundary
+   conditions (positions and velocities at 0 and T);
+2. ``ũ = D(Θα)`` from the exact derivatives Θ̇α, Θ̈α;
+3. ``β = Φ⁺ ũ`` in the L2([0, T]) norm;
+4. (optional) forward-simulate Φβ and measure where it ends.
 """
 
 from __future__ import annotations
 
-import os
+import dataclasses
 from dataclasses import dataclass, field
-from pathlib import Path
+from functools import cached_property
 from typing import Any, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .dynamics import _rnea, inverse_dynamics, simulate
-from .exceptions import InvalidInputError, UnreachableTargetError
-from .kinematics import ee_positions, ee_velocities, inverse_kinematics
-from .reach import Interpolator, Projector, combine, combine_about
+from .dynamics import inverse_dynamics, simulate
+from .exceptions import InvalidInputError
 from .robot import Robot
 from .signals import Signals
-from .trajectory import Trajectory, trapezoid_weights
+from .solver import Evaluation, Interpolation, ReachSolver, Solution
+from .tasks import HandReach, JointReach, Task
+from .trajectory import Trajectory
 from .validation import as_float_array, positive
 
-__all__ = ["SynergySet", "Solution"]
+__all__ = ["SynergySet", "tasks_from_targets"]
 
 
-@dataclass(frozen=True)
-class Solution:
-    """One solved reach.
+def tasks_from_targets(
+    robot: Robot, q_targets: ArrayLike | None = None, ee_targets: ArrayLike | None = None
+) -> list[Task]:
+    """Reach tasks from arrays: joint targets (M, nv) [rad | m] or hand targets (M, 3) [m] (exactly one).
 
-    - ``q_target``: (nv,) [rad | m]; ``ee_target``: (3,) hand target [m];
-    - ``a``: (K,) kinematic combinators; ``b``: (K,) synergy combinators;
-    - ``torques``: (N+1, nv) [N·m] the synergy controller output Φb;
-    - ``torques_ideal``: (N+1, nv) [N·m] ũ = D(Θa), the torque it approximates;
-    - ``trajectory``: the planned interpolant Θa (1 signal) with exact derivatives;
-    - ``forward``: the simulated response to Φb (1 signal), ``None`` if not verified;
-    - ``err_interpolation`` [rad, rad/s], ``err_projection`` [N·m·s^½],
-      ``err_forward`` [rad, rad/s] and ``err_forward_ee`` [m, m/s], the errors
-      of the paper (the last two ``None`` when ``verify=False``);
-    - ``within_limits``: whether the interpolant stays inside the joint limits.
+    A planar arm's hand targets may give only its task coordinates, (M, 2).
     """
-
-    q_target: NDArray[np.float64]
-    ee_target: NDArray[np.float64]
-    a: NDArray[np.float64]
-    b: NDArray[np.float64]
-    torques: NDArray[np.float64]
-    torques_ideal: NDArray[np.float64]
-    trajectory: Trajectory
-    forward: Trajectory | None
-    err_interpolation: float
-    err_projection: float
-    err_forward: float | None
-    err_forward_ee: float | None
-    within_limits: bool
-
-    def errors(self) -> dict[str, float | None]:
-        return {
-            "err_interpolation": self.err_interpolation,
-            "err_projection": self.err_projection,
-            "err_forward": self.err_forward,
-            "err_forward_ee": self.err_forward_ee,
-        }
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-friendly summary (errors, targets, combinators)."""
-        return {
-            "q_target": self.q_target.tolist(),
-            "ee_target": self.ee_target.tolist(),
-            **self.errors(),
-            "within_limits": self.within_limits,
-            "n_synergies": int(self.b.shape[0]),
-            "a": self.a.tolist(),
-            "b": self.b.tolist(),
-        }
+    if (q_targets is None) == (ee_targets is None):
+        raise InvalidInputError("give exactly one of q_target / ee_target")
+    if q_targets is not None:
+        qt = as_float_array("q_target", np.atleast_2d(q_targets), (None, robot.nv), hint=f"{robot.nv} joint values per target")
+        return [JointReach(q) for q in qt]
+    ee = np.atleast_2d(np.asarray(ee_targets, dtype=float))
+    if ee.ndim != 2:
+        raise InvalidInputError(f"ee_target has shape {ee.shape}; give (3,) or (M, 3)")
+    return [HandReach(p) for p in ee]
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class SynergySet:
     """K synergies and their dynamic responses for one robot, start posture and duration.
 
@@ -94,7 +62,8 @@ class SynergySet:
     - ``info``: JSON-friendly provenance (exploration parameters, seed, proto-tasks).
 
     Build with :meth:`explore` (forward dynamics of given torques) or
-    :meth:`from_responses` (inverse dynamics of given trajectories).
+    :meth:`from_responses` (inverse dynamics of given trajectories). A set never
+    changes: :meth:`with_info`, :meth:`subset` and :meth:`adapt` return new sets.
     """
 
     robot: Robot
@@ -103,10 +72,6 @@ class SynergySet:
     q0: NDArray[np.float64]
     duration: float
     info: dict[str, Any] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        self._interp: Interpolator | None = None
-        self._proj: Projector | None = None
 
     # ------------------------------------------------------------ construction
     @classmethod
@@ -125,24 +90,24 @@ class SynergySet:
         (K, N+1, nv) [N·m]; ``duration`` T [s] (default: the signals', else 1 s).
         """
         meta: dict[str, Any] = dict(info or {})
-        x0: ArrayLike | None
+        start: ArrayLike | None
         u: ArrayLike
         if isinstance(torques, Signals):
             T = torques.duration if duration is None else duration
             meta.setdefault("exploration", {"kind": torques.kind, **torques.params})
-            x0 = q0 if q0 is not None else torques.params.get("q0")
+            start = q0 if q0 is not None else torques.params.get("q0")
             u = torques.torques
         else:
             T = 1.0 if duration is None else duration
-            x0 = q0
+            start = q0
             u = torques
         u = as_float_array("torques", u, (None, None, robot.nv), hint="expected (K, N+1, nv)")
         if u.shape[0] == 0:
             raise InvalidInputError("the signal set is empty; give at least one exploration signal")
         T = positive("duration", T)
-        x0_arr = robot.q0 if x0 is None else robot.check_configuration("q0", x0)
-        theta = simulate(robot, u, x0_arr, T)
-        return cls(robot, u, theta, x0_arr.copy(), T, meta)
+        q_start = robot.q0 if start is None else robot.check_configuration("q0", start)
+        theta = simulate(robot, u, q_start, T)
+        return cls(robot, u, theta, q_start.copy(), T, meta)
 
     @classmethod
     def from_responses(
@@ -152,29 +117,34 @@ class SynergySet:
         phi = inverse_dynamics(robot, theta.q, theta.v, theta.a)
         return cls(robot, phi, theta, robot.check_configuration("q0", q0).copy(), theta.duration, dict(info or {}))
 
-    def adapt(self, robot: Robot, *, previous_fingerprint: str | None = None) -> "SynergySet":
+    def adapt(self, robot: Robot) -> "SynergySet":
         """The same responses Θ on a new body: Φ = D_new(Θ).
 
         The paper's point: synergies and their responses evolve together with
         the body. Θ keeps solving the same reaches; the torques that produce it
-        are recomputed with the new dynamics.
+        are recomputed with the new dynamics. The new set's ``info`` records
+        the old body's fingerprint as ``adapted_from_fingerprint``.
         """
         info = dict(self.info)
-        info["adapted_from_fingerprint"] = previous_fingerprint or self.robot.fingerprint
+        info["adapted_from_fingerprint"] = self.robot.fingerprint
         return SynergySet.from_responses(robot, self.theta, self.q0, info=info)
 
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write the set to ``path`` (.npz with JSON metadata), atomically."""
-        from .storage import save
+    def with_info(self, **extra: Any) -> "SynergySet":
+        """The same set with ``extra`` entries added to ``info`` (the solver is shared, not rebuilt)."""
+        new = dataclasses.replace(self, info={**self.info, **extra})
+        if "solver" in self.__dict__:
+            new.__dict__["solver"] = self.__dict__["solver"]
+        return new
 
-        return save(self, path)
-
-    @classmethod
-    def load(cls, path: str | os.PathLike[str], robot: Robot | None = None, *, adapt: bool = False) -> "SynergySet":
-        """Read a saved set; see :func:`synergy_pin.storage.load`."""
-        from .storage import load
-
-        return load(path, robot, adapt=adapt)
+    def subset(self, idx: Sequence[int] | NDArray[np.intp]) -> "SynergySet":
+        """The synergies ``idx`` and their responses, as a new set."""
+        sel = np.asarray(idx, dtype=np.intp)
+        if sel.size == 0:
+            raise InvalidInputError("a subset needs at least one synergy index")
+        if sel.min() < -self.n_synergies or sel.max() >= self.n_synergies:
+            raise InvalidInputError(f"subset indices must lie in [0, {self.n_synergies}); got {sel.tolist()}")
+        info = {**self.info, "subset_of": self.n_synergies}
+        return SynergySet(self.robot, self.phi[sel], self.theta[sel], self.q0, self.duration, info)
 
     # -------------------------------------------------------------- properties
     @property
@@ -189,160 +159,71 @@ class SynergySet:
     def t(self) -> NDArray[np.float64]:
         return self.theta.t
 
-    def subset(self, idx: Sequence[int] | NDArray[np.intp]) -> "SynergySet":
-        """The synergies ``idx`` and their responses, as a new set."""
-        idx = np.asarray(idx, dtype=np.intp)
-        info = dict(self.info)
-        info["subset_of"] = self.n_synergies
-        return SynergySet(self.robot, self.phi[idx], self.theta[idx], self.q0, self.duration, info)
-
-    def _solver(self) -> tuple[Interpolator, Projector]:
-        """Factorisations reused by every solve, built on first use."""
-        if self._interp is None or self._proj is None:
-            self._interp = Interpolator.build(self.theta.q, self.theta.v, self.q0)
-            self._proj = Projector.build(self.phi, trapezoid_weights(self.duration, self.n_steps))
-        return self._interp, self._proj
-
-    # ------------------------------------------------------------------ targets
-    def targets_from(
-        self, q_targets: ArrayLike | None, ee_targets: ArrayLike | None
-    ) -> NDArray[np.float64]:
-        """Joint targets (M, nv) from joint or end-effector targets (exactly one given).
-
-        End-effector targets (M, 3) or (M, 2) for planar arms [m] are solved by
-        :func:`~synergy_pin.kinematics.inverse_kinematics` from q0.
-        """
-        if (q_targets is None) == (ee_targets is None):
-            raise InvalidInputError("give exactly one of q_target / ee_target")
-        robot = self.robot
-        if q_targets is not None:
-            qt = as_float_array("q_target", np.atleast_2d(q_targets), (None, robot.nv), hint=f"{robot.nv} joint values per target")
-            for i, q in enumerate(qt):
-                bad = np.flatnonzero((q < robot.lower - 1e-9) | (q > robot.upper + 1e-9))
-                if bad.size:
-                    j = int(bad[0])
-                    raise UnreachableTargetError(
-                        f"joint target {i} puts joint '{robot.joint_names[j]}' at {q[j]:.6g}, outside "
-                        f"its limits [{robot.lower[j]:.6g}, {robot.upper[j]:.6g}]"
-                    )
-            return qt
-        ee = np.atleast_2d(np.asarray(ee_targets, dtype=float))
-        if ee.ndim != 2:
-            raise InvalidInputError(f"ee_target has shape {ee.shape}; give (3,) or (M, 3)")
-        return np.stack([inverse_kinematics(robot, p, x_init=self.q0) for p in ee])
+    @cached_property
+    def solver(self) -> ReachSolver:
+        """The reach solver on this set (factorisations built on first use)."""
+        return ReachSolver(self.robot, self.phi, self.theta, self.q0, self.duration)
 
     # ------------------------------------------------------------------ solving
     def solve(
         self,
+        task: Task | None = None,
+        *,
         q_target: ArrayLike | None = None,
         ee_target: ArrayLike | None = None,
-        *,
         verify: bool = True,
     ) -> Solution:
-        """Solve one reach from ``q0`` to a joint target (nv,) or a hand target (3,) [m].
+        """Solve one reach from ``q0``: a :class:`~synergy_pin.tasks.Task`, or a joint
+        target (nv,) [rad | m], or a hand target (3,) [m].
 
         ``verify=False`` skips the forward simulation (``err_forward*`` are then ``None``).
         """
+        if task is not None:
+            if q_target is not None or ee_target is not None:
+                raise InvalidInputError("give a task or a target, not both")
+            if not isinstance(task, Task):
+                raise InvalidInputError(
+                    f"solve() takes a Task (JointReach, HandReach, ...), got {type(task).__name__}; "
+                    "for arrays use q_target=... or ee_target=..."
+                )
+            return self.solver.solve([task], verify_forward=verify)[0]
         if q_target is not None and np.ndim(q_target) != 1:
             raise InvalidInputError(f"q_target must be one posture ({self.robot.nv},); use solve_many for several")
         if ee_target is not None and np.ndim(ee_target) != 1:
             raise InvalidInputError("ee_target must be one point; use solve_many for several")
-        return self.solve_many(q_target, ee_target, verify=verify)[0]
+        return self.solve_many(q_targets=q_target, ee_targets=ee_target, verify=verify)[0]
 
     def solve_many(
         self,
+        tasks: Sequence[Task] | None = None,
+        *,
         q_targets: ArrayLike | None = None,
         ee_targets: ArrayLike | None = None,
-        *,
         verify: bool = True,
     ) -> list[Solution]:
-        """Solve M reaches in one batch: joint targets (M, nv) or hand targets (M, 3) [m]."""
-        qt = self.targets_from(q_targets, ee_targets)
-        out = self._solve_arrays(qt, verify=verify, keep=True)
-        sols = []
-        t = self.t
-        for i in range(qt.shape[0]):
-            fwd = None
-            if verify:
-                fwd = Trajectory(t, out["fq"][i : i + 1], out["fv"][i : i + 1], out["fa"][i : i + 1])
-            sols.append(
-                Solution(
-                    q_target=qt[i].copy(),
-                    ee_target=out["ee_target"][i],
-                    a=out["a"][i],
-                    b=out["b"][i],
-                    torques=out["u"][i],
-                    torques_ideal=out["u_tilde"][i],
-                    trajectory=Trajectory(t, out["q"][i : i + 1], out["v"][i : i + 1], out["acc"][i : i + 1]),
-                    forward=fwd,
-                    err_interpolation=float(out["err_interpolation"][i]),
-                    err_projection=float(out["err_projection"][i]),
-                    err_forward=float(out["err_forward"][i]) if verify else None,
-                    err_forward_ee=float(out["err_forward_ee"][i]) if verify else None,
-                    within_limits=bool(out["within_limits"][i]),
-                )
-            )
-        return sols
+        """Solve M reaches in batches: tasks, or joint targets (M, nv), or hand targets (M, 3) [m]."""
+        if tasks is None:
+            tasks = tasks_from_targets(self.robot, q_targets, ee_targets)
+        elif q_targets is not None or ee_targets is not None:
+            raise InvalidInputError("give tasks or targets, not both")
+        tasks = list(tasks)
+        if not tasks:
+            raise InvalidInputError("no tasks to solve; give at least one target")
+        bad = [type(t).__name__ for t in tasks if not isinstance(t, Task)]
+        if bad:
+            raise InvalidInputError(f"solve_many() takes Task objects, got {bad[0]}")
+        return self.solver.solve(tasks, verify_forward=verify)
 
-    def evaluate(
-        self, q_targets: ArrayLike, *, verify: bool = False, chunk: int = 512
-    ) -> dict[str, NDArray[np.float64]]:
+    def evaluate(self, q_targets: ArrayLike, *, verify: bool = False, chunk: int = 512) -> Evaluation:
         """Errors only, for many joint targets (M, nv), in batches of ``chunk``.
 
-        Returns arrays (M,) keyed ``err_interpolation``, ``err_projection`` and,
-        with ``verify``, ``err_forward`` and ``err_forward_ee``.
+        Returns an :class:`~synergy_pin.solver.Evaluation`: ``err_interpolation``,
+        ``err_projection`` and, with ``verify``, ``err_forward`` and ``err_forward_ee``, each (M,).
         """
-        qt = self.targets_from(q_targets, None)
-        keys = ["err_interpolation", "err_projection"] + (["err_forward", "err_forward_ee"] if verify else [])
-        parts: dict[str, list[NDArray[np.float64]]] = {k: [] for k in keys}
-        for s in range(0, qt.shape[0], chunk):
-            res = self._solve_arrays(qt[s : s + chunk], verify=verify, keep=False)
-            for k in keys:
-                parts[k].append(res[k])
-        return {k: np.concatenate(v) for k, v in parts.items()}
+        return self.solver.evaluate(np.asarray(q_targets, dtype=float), verify_forward=verify, chunk=chunk)
 
-    def interpolate(self, q_targets: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
-        """Step 1: combinators ``a`` (M, K) and the interpolant with exact derivatives.
-
-        Returns ``a`` and ``q``, ``v``, ``acc`` (M, N+1, nv) for joint targets (M, nv).
-        Continuous joints move the short way round to their target angle.
-        """
-        interp, _ = self._solver()
-        disp = np.asarray(q_targets, dtype=float) - self.q0
-        cont = self.robot.continuous
-        if self.robot._chart.cont_v.size:
-            disp[:, cont] = self.robot.difference(q_targets, self.q0)[:, cont]
-        A = interp.solve(disp)
-        return A, combine_about(A, self.theta.q, self.q0), combine(A, self.theta.v), combine(A, self.theta.a)
-
-    def _solve_arrays(self, qt: NDArray[np.float64], *, verify: bool, keep: bool) -> dict[str, NDArray[np.float64]]:
-        """The four steps for M joint targets (M, nv), batched."""
-        robot = self.robot
-        _, proj = self._solver()
-        A, q, v, acc = self.interpolate(qt)
-        u_tilde = _rnea(robot, q, v, acc)
-        B, err_p = proj.project(u_tilde)
-        # Boundary residuals at T (angles wrapped) and at 0: positions, then velocities.
-        res = np.concatenate([robot.difference(qt, q[:, -1]), v[:, -1], q[:, 0] - self.q0, v[:, 0]], axis=1)
-        err_i = np.sqrt(np.einsum("ij,ij->i", res, res))
-        out: dict[str, NDArray[np.float64]] = {"err_interpolation": err_i, "err_projection": err_p}
-        if verify:
-            u = combine(B, self.phi)
-            fwd = simulate(robot, u, self.q0, self.duration)
-            qT, vT = fwd.q[:, -1], fwd.v[:, -1]
-            out["err_forward"] = np.sqrt(np.sum(robot.difference(qT, qt) ** 2, 1) + np.sum(vT**2, 1))
-            p_goal = ee_positions(robot, qt)
-            p_end = ee_positions(robot, qT)
-            pd_end = ee_velocities(robot, qT, vT)
-            out["err_forward_ee"] = np.sqrt(np.sum((p_end - p_goal) ** 2, 1) + np.sum(pd_end**2, 1))
-            if keep:
-                out.update(fq=fwd.q, fv=fwd.v, fa=fwd.a, u=u)
-        if keep:
-            inside = np.all((q >= robot.lower - 1e-9) & (q <= robot.upper + 1e-9), axis=(1, 2))
-            out.update(
-                a=A, b=B, q=q, v=v, acc=acc, u_tilde=u_tilde, within_limits=inside,
-                ee_target=ee_positions(robot, qt),
-            )
-            if not verify:
-                out["u"] = combine(B, self.phi)
-        return out
+    def interpolate(self, q_targets: ArrayLike) -> Interpolation:
+        """Step 1 only, for joint targets (M, nv): combinators ``alpha`` (M, K) and the
+        interpolant with exact derivatives (M signals). Continuous joints move the
+        short way round to their target angle."""
+        return self.solver.interpolate(self.solver.joint_batch(np.asarray(q_targets, dtype=float)))

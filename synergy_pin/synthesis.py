@@ -1,31 +1,55 @@
-"""Synergy synthesis: reduction by proto-tasks and adaptive development.
+"""Synergy synthesis: exploration, reduction by proto-tasks, development, and the one pipeline.
 
 *Reduction* (paper, Sec. 2.2): solve a few reaches (proto-tasks) with the full
-exploration set Θ0; each solution Θ0 a becomes a dynamic response (with its
-exact derivatives Θ̇0 a, Θ̈0 a) and its inverse dynamics D(Θ0 a) the synergy.
+exploration set Θ0; each solution Θ0 α becomes a dynamic response (with its
+exact derivatives Θ̇0 α, Θ̈0 α) and its inverse dynamics D(Θ0 α) the synergy.
 
 *Development*: start from two proto-tasks drawn at random, evaluate the
 projection error of the reduced set over a grid of targets covering the
 workspace, add a proto-task where it is highest, and repeat until the mean
 error is below a target or a maximum number of synergies is reached.
+
+:func:`synthesize` runs the whole sequence (signals, exploration, development,
+held-out report) and returns one immutable :class:`Synthesis` record; the
+command line, :mod:`synergy_pin.reproduce` and the scripts all go through it.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import numpy as np
 from numpy.typing import NDArray
 
+from . import signals as signal_kinds
 from .exceptions import InvalidInputError, UnreachableTargetError
 from .kinematics import ee_positions, inverse_kinematics, sample_workspace
 from .robot import Robot
+from .signals import Signals
 from .synergies import SynergySet
 from .trajectory import Trajectory
 from .validation import count, positive
 
-__all__ = ["reduce", "develop", "held_out_report", "Development", "DevelopmentStep", "WorkspaceGrid", "workspace_grid"]
+__all__ = [
+    "reduce",
+    "develop",
+    "held_out_report",
+    "map_errors",
+    "adapt",
+    "synthesize",
+    "explore",
+    "Exploration",
+    "DevelopmentSettings",
+    "Synthesis",
+    "Development",
+    "DevelopmentStep",
+    "HeldOutReport",
+    "WorkspaceGrid",
+    "workspace_grid",
+]
 
 
 @dataclass(frozen=True)
@@ -73,11 +97,10 @@ def workspace_grid(robot: Robot, n: int = 900, *, seed: int = 0, margin: float =
     q = sample_workspace(robot, n, seed=seed, margin=margin)
     p = ee_positions(robot, q)
     if robot.nv > len(robot.task_axes):
-        keep, sols = [], []
-        for i, target in enumerate(p):
+        sols = []
+        for target in p:
             try:
                 sols.append(inverse_kinematics(robot, target, restarts=0))
-                keep.append(i)
             except UnreachableTargetError:
                 continue
         if not sols:
@@ -90,16 +113,20 @@ def workspace_grid(robot: Robot, n: int = 900, *, seed: int = 0, margin: float =
 def reduce(full: SynergySet, proto_targets: NDArray[np.float64], *, info: dict[str, Any] | None = None) -> SynergySet:
     """The reduced set for proto-tasks ``proto_targets`` (P, nv) [rad | m]: P synergies.
 
-    Θ_k = Θ0 a_k with its exact derivatives; Φ_k = D(Θ_k).
+    Θ_k = Θ0 α_k with its exact derivatives; Φ_k = D(Θ_k).
     """
-    qt = full.targets_from(proto_targets, None)
-    _, q, v, acc = full.interpolate(qt)
-    theta = Trajectory(full.t, q, v, acc)
+    interp = full.interpolate(proto_targets)
+    tr = interp.trajectory
     meta = dict(full.info)
     meta.update(info or {})
-    meta["proto_tasks"] = qt.tolist()
+    meta["proto_tasks"] = np.asarray(proto_targets, dtype=float).tolist()
     meta["n_exploration_signals"] = full.n_synergies
-    return SynergySet.from_responses(full.robot, theta, full.q0, info=meta)
+    return SynergySet.from_responses(full.robot, Trajectory(full.t, tr.q, tr.v, tr.a), full.q0, info=meta)
+
+
+def adapt(syn: SynergySet, robot: Robot) -> SynergySet:
+    """The set's responses Θ on a new body, Φ = D_new(Θ) (see :meth:`SynergySet.adapt`)."""
+    return syn.adapt(robot)
 
 
 @dataclass(frozen=True)
@@ -123,18 +150,23 @@ class DevelopmentStep:
         return float(np.max(self.error_map))
 
 
-@dataclass
+@dataclass(frozen=True)
 class Development:
-    """Result of :func:`develop`: the final reduced set and the history that led to it."""
+    """Result of :func:`develop`: the final reduced set and the history that led to it.
+
+    ``full_error_map`` (G,) err_P of the full exploration set and
+    ``forward_error_map`` (G,) err_forward_ee of the final set are filled in
+    by :func:`map_errors` (``None`` until then).
+    """
 
     synergies: SynergySet
     grid: WorkspaceGrid
-    steps: list[DevelopmentStep]
+    steps: tuple[DevelopmentStep, ...]
     target_error: float
     max_synergies: int
-    full_error_map: NDArray[np.float64] | None = None  # err_P of the full exploration set
-    forward_error_map: NDArray[np.float64] | None = None  # err_forward_ee of the final set
-    extra: dict[str, Any] = field(default_factory=dict)
+    seed: int = 0
+    full_error_map: NDArray[np.float64] | None = None
+    forward_error_map: NDArray[np.float64] | None = None
 
     @property
     def converged(self) -> bool:
@@ -158,6 +190,18 @@ class Development:
                 }
             )
         return out
+
+    def record(self) -> dict[str, Any]:
+        """The development's entry in a synergy set's metadata."""
+        return {
+            "seed": int(self.seed),
+            "target_error": self.target_error,
+            "max_synergies": self.max_synergies,
+            "grid_size": self.grid.size,
+            "mean_err_projection": self.steps[-1].mean_error,
+            "max_err_projection": self.steps[-1].max_error,
+            "history_mean": [s.mean_error for s in self.steps],
+        }
 
     def summary(self) -> dict[str, Any]:
         last = self.steps[-1]
@@ -208,7 +252,7 @@ def develop(
     added: int | None = None
     while True:
         reduced = reduce(full, g.q[chosen])
-        errs = reduced.evaluate(g.q)["err_projection"]
+        errs = reduced.evaluate(g.q).err_projection
         step = DevelopmentStep(g.q[chosen].copy(), errs, added)
         steps.append(step)
         if on_step is not None:
@@ -219,20 +263,42 @@ def develop(
         masked[chosen] = -np.inf
         added = int(np.argmax(masked))
         chosen.append(added)
-    reduced.info["development"] = {
-        "seed": int(seed),
-        "target_error": tol,
-        "max_synergies": cap,
-        "grid_size": g.size,
-        "mean_err_projection": steps[-1].mean_error,
-        "max_err_projection": steps[-1].max_error,
-        "history_mean": [s.mean_error for s in steps],
-    }
-    return Development(reduced, g, steps, tol, cap)
+    dev = Development(reduced, g, tuple(steps), tol, cap, int(seed))
+    return dataclasses.replace(dev, synergies=reduced.with_info(development=dev.record()))
 
 
-def held_out_report(syn: SynergySet, seed: int, n: int = 25) -> dict[str, Any]:
-    """Errors (mean and max) on ``n`` forward-checked reaches to targets off the development grid.
+def map_errors(dev: Development, full: SynergySet) -> Development:
+    """``dev`` with its error maps: err_P of ``full`` and err_forward_ee of the final set over the grid."""
+    fwd = dev.synergies.evaluate(dev.grid.q, verify=True).err_forward_ee
+    ref = full.evaluate(dev.grid.q).err_projection
+    return dataclasses.replace(dev, forward_error_map=fwd, full_error_map=ref)
+
+
+@dataclass(frozen=True)
+class HeldOutReport:
+    """Errors on forward-checked reaches to targets off the development grid.
+
+    ``errors``: name -> (M,) array for ``err_interpolation``, ``err_projection``,
+    ``err_forward`` [rad, rad/s] and ``err_forward_ee`` [m, m/s].
+    """
+
+    n_targets: int
+    seed: int
+    q_targets: NDArray[np.float64]
+    errors: dict[str, NDArray[np.float64]]
+
+    def record(self) -> dict[str, Any]:
+        """JSON-friendly means and maxima (the set's ``info["held_out"]``)."""
+        return {
+            "n_targets": self.n_targets,
+            "seed": self.seed,
+            **{f"{k}_mean": float(np.mean(v)) for k, v in self.errors.items()},
+            **{f"{k}_max": float(np.max(v)) for k, v in self.errors.items()},
+        }
+
+
+def held_out_report(syn: SynergySet, seed: int, n: int = 25) -> HeldOutReport:
+    """Forward-checked reaches to ``n`` targets off the development grid.
 
     Targets come from the Halton sample with seed ``seed + 1000`` (margin 5%);
     for redundant arms they are resolved by IK as in :func:`workspace_grid`.
@@ -244,9 +310,106 @@ def held_out_report(syn: SynergySet, seed: int, n: int = 25) -> dict[str, Any]:
     else:
         q = workspace_grid(syn.robot, n, seed=seed + 1000, margin=0.05).q
     e = syn.evaluate(q, verify=True)
-    return {
-        "n_targets": int(q.shape[0]),
-        "seed": seed + 1000,
-        **{f"{k}_mean": float(np.mean(v)) for k, v in e.items()},
-        **{f"{k}_max": float(np.max(v)) for k, v in e.items()},
-    }
+    return HeldOutReport(int(q.shape[0]), seed + 1000, q, e.as_dict())
+
+
+# --------------------------------------------------------------------- pipeline
+@dataclass(frozen=True)
+class Exploration:
+    """How to explore: signal ``kind`` (a registered kind, or ``"file"`` with ``path``),
+    ``n_signals``, ``duration`` T [s], ``n_steps`` N and generator ``options``."""
+
+    kind: str = "random"
+    n_signals: int = 90
+    duration: float = 1.0
+    n_steps: int = 1000
+    path: str | None = None
+    options: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class DevelopmentSettings:
+    """How to develop: stop below ``target_error`` [N·m·s^½] mean err_P over a grid of
+    ``grid_size`` targets, or at ``max_synergies``."""
+
+    target_error: float = 1e-3
+    max_synergies: int = 12
+    grid_size: int = 900
+    n_initial: int = 2
+
+
+@dataclass(frozen=True)
+class Synthesis:
+    """Everything one synthesis produced.
+
+    ``signals`` and ``full`` (the exploration set Φ0, Θ0); ``development``;
+    ``held_out`` (``None`` when skipped); ``synergies``: the final set, whose
+    ``info`` holds the exploration, development and held-out records;
+    ``seconds``: wall time per stage.
+    """
+
+    robot: Robot
+    signals: Signals
+    full: SynergySet
+    development: Development
+    held_out: HeldOutReport | None
+    synergies: SynergySet
+    seconds: dict[str, float]
+
+
+def explore(robot: Robot, exploration: Exploration = Exploration(), *, seed: int = 0) -> tuple[Signals, SynergySet]:
+    """Exploration signals of the requested kind and the full set they give."""
+    sig = signal_kinds.generate(
+        exploration.kind, robot, exploration.n_signals, duration=exploration.duration,
+        n_steps=exploration.n_steps, seed=seed, path=exploration.path, **exploration.options,
+    )
+    return sig, SynergySet.explore(robot, sig)
+
+
+def synthesize(
+    robot: Robot,
+    exploration: Exploration = Exploration(),
+    development: DevelopmentSettings = DevelopmentSettings(),
+    *,
+    seed: int = 0,
+    held_out: int = 25,
+    explored: tuple[Signals, SynergySet] | None = None,
+    on_stage: Callable[[str], None] | None = None,
+    on_step: Callable[[DevelopmentStep], None] | None = None,
+) -> Synthesis:
+    """Explore, develop and check a synergy set on ``robot``: the pipeline of ``synergy-pin synthesize``.
+
+    ``held_out``: number of forward-checked reaches off the grid (0 skips the
+    report); ``explored``: signals and full set from an earlier :func:`explore`,
+    to reuse; ``on_stage`` is told each stage as it starts, ``on_step`` each
+    development step.
+    """
+    count("number of held-out reaches", held_out, 0)
+    times: dict[str, float] = {}
+    t0 = time.perf_counter()
+    if explored is None:
+        if on_stage:
+            on_stage("explore")
+        sig, full = explore(robot, exploration, seed=seed)
+    else:
+        sig, full = explored
+    times["explore"] = time.perf_counter() - t0
+    if on_stage:
+        on_stage("develop")
+    t1 = time.perf_counter()
+    dev = develop(
+        full, target_error=development.target_error, max_synergies=development.max_synergies,
+        grid_size=development.grid_size, seed=seed, n_initial=development.n_initial, on_step=on_step,
+    )
+    times["develop"] = time.perf_counter() - t1
+    report = None
+    final = dev.synergies
+    if held_out:
+        if on_stage:
+            on_stage("held-out")
+        t2 = time.perf_counter()
+        report = held_out_report(final, seed, held_out)
+        final = final.with_info(held_out=report.record())
+        times["held_out"] = time.perf_counter() - t2
+    times["total"] = time.perf_counter() - t0
+    return Synthesis(robot, sig, full, dev, report, final, times)

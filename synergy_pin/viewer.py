@@ -47,7 +47,7 @@ from .exceptions import InvalidInputError
 from .fileio import atomic_path
 from .kinematics import ee_positions
 from .robot import Robot
-from .synergies import Solution
+from .solver import Solution
 from .trajectory import Trajectory
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -279,7 +279,7 @@ def _plan(robot: Robot, sols: list[Solution], fps: float) -> _Plan:
     x = np.concatenate(chunks)
     m = robot.model
     d = m.createData()
-    qs = robot.to_configuration(x)
+    qs = robot.to_pinocchio(x)
     joint_pos = np.empty((x.shape[0], m.njoints, 3))
     for k in range(x.shape[0]):
         pin.forwardKinematics(m, d, qs[k])
@@ -404,7 +404,7 @@ def _build_scene(vis: Any, robot: Robot, plan: _Plan) -> Any:
     # Animation keys carry position and rotation only; mesh scales are set once.
     m = robot.model
     d = m.createData()
-    qs = robot.to_configuration(plan.x)
+    qs = robot.to_pinocchio(plan.x)
     for i in range(n_frames):
         pin.forwardKinematics(m, d, qs[i])
         moves = movers(d)

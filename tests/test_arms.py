@@ -15,7 +15,7 @@ import pytest
 import synergy_pin as sp
 from synergy_pin import signals
 from synergy_pin.kinematics import ee_jacobians, ee_positions, sample_workspace
-from synergy_pin.robot import ERD_DEFAULTS
+from synergy_pin.robot import CARDS_DIR, read_card
 from synergy_pin.synergies import SynergySet
 from synergy_pin.synthesis import Development, develop, workspace_grid
 
@@ -73,11 +73,11 @@ def test_planar_arm_3dof_model() -> None:
 @pytest.mark.parametrize("name", ARMS)
 def test_start_posture_is_inside_limits_and_well_conditioned(name: str) -> None:
     robot = sp.Robot.load(name)
-    if name in ERD_DEFAULTS:
-        card = ERD_DEFAULTS[name]
+    card = read_card(CARDS_DIR / f"{name}.json")
+    if card is not None and card.workspace_span is not None:
         # the card's q0 and span are used as given (not clipped onto a limit)
-        np.testing.assert_array_equal(robot.q0, card["q0"])
-        assert robot.workspace_span == card["workspace_span"]
+        np.testing.assert_array_equal(robot.q0, card.q0)
+        assert robot.workspace_span == card.workspace_span
     lo, hi = robot.finite_limits()
     assert np.all(robot.q0 > lo + 0.3) and np.all(robot.q0 < hi - 0.3), (robot.q0, lo, hi)
     if robot.workspace_span is not None:
@@ -99,9 +99,9 @@ def test_kinova_needs_its_card_posture() -> None:
     assert robot.continuous.tolist() == [True, False, False, True, False, True]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
-        erd_q0 = robot.from_configuration(np.asarray(robots_loader.loader("kinova").robot.q0))
+        erd_q0 = robot.from_pinocchio(np.asarray(robots_loader.loader("kinova").robot.q0))
     assert np.any((erd_q0 < robot.lower) | (erd_q0 > robot.upper))
-    card = np.asarray(ERD_DEFAULTS["kinova"]["q0"])
+    card = np.asarray(read_card(CARDS_DIR / "kinova.json").q0)
     assert np.all((card > robot.lower) & (card < robot.upper))
 
 
@@ -121,10 +121,15 @@ def test_explore_develop_and_solve_held_out_hand_targets(pipeline) -> None:
     for sol, p in zip(sols, targets):
         np.testing.assert_allclose(sol.ee_target, p, atol=1e-9)
         np.testing.assert_allclose(ee_positions(robot, sol.q_target), p, atol=1e-9)
-        errs = [sol.err_interpolation, sol.err_projection, sol.err_forward, sol.err_forward_ee]
-        assert all(e is not None and np.isfinite(e) for e in errs), errs
         assert sol.err_interpolation < 1e-9
         assert np.all(np.isfinite(sol.torques)) and np.all(np.isfinite(sol.forward.q))
+        # The synergies capture most of the ideal torque (relative projection error below 1) ...
+        w = np.full(syn.n_steps + 1, syn.duration / syn.n_steps)
+        u_norm = np.sqrt(np.sum(w * np.sum(sol.torques_ideal**2, axis=1)))
+        assert sol.err_projection < u_norm, (sol.err_projection, u_norm)
+        # ... and every reported error is what the arrays say (the forward check simulated this reach).
+        for key, value in sol.residuals().items():
+            assert value == pytest.approx(sol.errors()[key], rel=1e-9, abs=1e-12), key
 
 
 def test_hand_target_out_of_reach_raises(pipeline) -> None:
@@ -178,7 +183,7 @@ def test_synergies_carry_gravity_compensation(ur5: sp.Robot) -> None:
     # the "reach" to q0 itself: the plan is rest, its ideal torque is g(q0) throughout,
     # and the synergy mix reproduces that holding torque to within 1 %
     sol = syn.solve(q_target=ur5.q0, verify=True)
-    np.testing.assert_allclose(sol.a, 0.0, atol=1e-12)
+    np.testing.assert_allclose(sol.alpha, 0.0, atol=1e-12)
     np.testing.assert_allclose(sol.torques_ideal, np.broadcast_to(g, sol.torques_ideal.shape), atol=1e-9)
     assert sol.err_projection < 0.01 * np.linalg.norm(g) * np.sqrt(syn.duration)
     np.testing.assert_allclose(sol.torques.mean(axis=0), g, atol=0.01 * np.linalg.norm(g))

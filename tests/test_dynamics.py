@@ -13,47 +13,14 @@ from synergy_pin.robot import MODELS_DIR
 from synergy_pin.trajectory import midpoint_samples
 
 from helpers import smooth_trajectory
+from reference import cubic_midpoint, naive_rk4
 
 
-def reference_simulate(robot: sp.Robot, torques: np.ndarray, q0: np.ndarray, T: float) -> np.ndarray:
-    """One signal at a time, one sample at a time: plain RK4 around pin.aba."""
-    model, data = robot.model, robot.model.createData()
-    K, n1, nv = torques.shape
-    h = T / (n1 - 1)
-    out = np.empty((K, n1, nv))
-
-    mids = [[cubic_midpoint(torques[k], n) for n in range(n1 - 1)] for k in range(K)]
-
-    def f(x, v, u):
-        return pin.aba(model, data, robot.to_configuration(x), v, u - robot.damping * v)
-
-    for k in range(K):
-        x, v = q0.copy(), np.zeros(nv)
-        out[k, 0] = x
-        for n in range(n1 - 1):
-            u0, u1 = torques[k, n], torques[k, n + 1]
-            um = mids[k][n]
-            a1 = f(x, v, u0)
-            x2, v2 = x + h / 2 * v, v + h / 2 * a1
-            a2 = f(x2, v2, um)
-            x3, v3 = x + h / 2 * v2, v + h / 2 * a2
-            a3 = f(x3, v3, um)
-            x4, v4 = x + h * v3, v + h * a3
-            a4 = f(x4, v4, u1)
-            x = x + h / 6 * (v + 2 * v2 + 2 * v3 + v4)
-            v = v + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
-            out[k, n + 1] = x
-    return out
-
-
-def cubic_midpoint(u: np.ndarray, n: int) -> np.ndarray:
-    """Value at t_n + h/2 of the cubic through the 4 samples nearest that interval."""
-    n1 = u.shape[0]
-    lo = min(max(n - 1, 0), n1 - 4)
-    nodes = np.arange(lo, lo + 4)
-    tm = n + 0.5
-    weights = [np.prod([(tm - m) / (j - m) for m in nodes if m != j]) for j in nodes]
-    return sum(w * u[j] for w, j in zip(weights, nodes))
+def test_midpoint_samples_match_the_lagrange_reference() -> None:
+    u = np.random.default_rng(0).normal(size=(12, 3))
+    fast = midpoint_samples(u)
+    slow = np.stack([cubic_midpoint(u, n) for n in range(11)])
+    np.testing.assert_allclose(fast, slow, atol=1e-13)
 
 
 def test_midpoint_samples_are_exact_for_cubics() -> None:
@@ -80,7 +47,7 @@ def test_batched_simulation_matches_reference(which: str, arm: sp.Robot, damped_
     rng = np.random.default_rng(1)
     u = rng.uniform(-0.3, 0.3, (5, 201, robot.nv))
     traj = sp.simulate(robot, u, robot.q0, 0.5)
-    ref = reference_simulate(robot, u, robot.q0, 0.5)
+    ref = naive_rk4(robot, u, robot.q0, 0.5)
     np.testing.assert_allclose(traj.q, ref, atol=1e-11)
     assert traj.q.shape == traj.v.shape == traj.a.shape == (5, 201, robot.nv)
     np.testing.assert_allclose(traj.t, np.linspace(0, 0.5, 201))
@@ -106,7 +73,6 @@ def test_simulating_D_of_a_trajectory_gives_it_back(damped: bool, arm: sp.Robot,
     # Cubic torque interpolation keeps RK4 fourth order: ~1e-9 rad here
     # (linear interpolation would leave ~1e-4 on these 3 Hz motions).
     err = np.max(np.abs(traj.q - q))
-    print('roundtrip', err)
     assert err < 1e-8
     assert np.max(np.abs(traj.v - v)) < 1e-7
 

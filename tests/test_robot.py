@@ -106,11 +106,11 @@ def test_continuous_joint_chart_matches_pin_integrate() -> None:
     assert r.model.nq == 4 and r.nv == 2
     rng = np.random.default_rng(0)
     x = rng.uniform(-7, 7, (20, r.nv))
-    q = r.to_configuration(x)
+    q = r.to_pinocchio(x)
     neutral = pin.neutral(r.model)
     for xi, qi in zip(x, q):
         np.testing.assert_allclose(qi, pin.integrate(r.model, neutral, xi), atol=1e-14)
-    back = r.from_configuration(q)
+    back = r.from_pinocchio(q)
     np.testing.assert_allclose(np.cos(back), np.cos(x), atol=1e-12)
     np.testing.assert_allclose(r.difference(x + 2 * np.pi, x), 0.0, atol=1e-12)
 

@@ -42,9 +42,9 @@ def test_full_sets_meet_the_papers_table1(minjerk_set: SynergySet, random_set: S
 def test_solution_is_consistent(random_set: SynergySet, targets: np.ndarray, arm: sp.Robot) -> None:
     sol = random_set.solve(ee_target=targets[3])
     K = random_set.n_synergies
-    assert sol.a.shape == (K,) and sol.b.shape == (K,)
+    assert sol.alpha.shape == (K,) and sol.beta.shape == (K,)
     assert sol.torques.shape == (1001, 2) and sol.trajectory.q.shape == (1, 1001, 2)
-    np.testing.assert_allclose(sol.torques, np.einsum("k,knj->nj", sol.b, random_set.phi), atol=1e-12)
+    np.testing.assert_allclose(sol.torques, np.einsum("k,knj->nj", sol.beta, random_set.phi), atol=1e-12)
     np.testing.assert_allclose(ee_positions(arm, sol.q_target), targets[3], atol=1e-9)
     # Interpolant: starts at q0 at rest, ends at the target at rest.
     np.testing.assert_allclose(sol.trajectory.q[0, 0], arm.q0, atol=1e-13)
@@ -63,18 +63,23 @@ def test_solution_is_consistent(random_set: SynergySet, targets: np.ndarray, arm
 
 
 def test_projection_error_is_an_integral_not_a_sum(random_set: SynergySet, arm: sp.Robot, targets: np.ndarray) -> None:
-    """Halving the step must not change err_P by sqrt(2): it is ∫ dt, not Σ."""
+    """Halving the step must not change err_P by sqrt(2): it is ∫ dt, not Σ.
+
+    Sub-sampling the synergies changes the set slightly (its responses are
+    re-simulated on the coarser grid): err_P moves by 0.7 % here. A plain sum
+    over samples would instead shrink by a factor 1/√2 (29 %).
+    """
     q_target = inverse_kinematics(arm, targets[0])
     fine = random_set.solve(q_target=q_target, verify=False).err_projection
     coarse_u = random_set.phi[:, ::2]
     coarse = SynergySet.explore(arm, coarse_u, duration=1.0).solve(q_target=q_target, verify=False).err_projection
-    assert coarse == pytest.approx(fine, rel=0.5)
+    assert coarse == pytest.approx(fine, rel=0.05)
 
 
 def test_verify_false_skips_only_the_forward_check(random_set: SynergySet, targets: np.ndarray) -> None:
     full = random_set.solve(ee_target=targets[5])
     fast = random_set.solve(ee_target=targets[5], verify=False)
-    np.testing.assert_array_equal(fast.b, full.b)
+    np.testing.assert_array_equal(fast.beta, full.beta)
     assert fast.err_projection == full.err_projection
     assert fast.err_forward is None and fast.err_forward_ee is None and fast.forward is None
 
@@ -84,19 +89,19 @@ def test_solve_many_matches_single_solves(random_set: SynergySet, targets: np.nd
     for p, sol in zip(targets[:4], many):
         one = random_set.solve(ee_target=p)
         # Full random sets are ill-conditioned (|b| ~ 1e4): compare relative to the largest entry.
-        np.testing.assert_allclose(one.b, sol.b, rtol=0, atol=1e-9 * np.abs(sol.b).max())
+        np.testing.assert_allclose(one.beta, sol.beta, rtol=0, atol=1e-9 * np.abs(sol.beta).max())
         assert one.err_forward == pytest.approx(sol.err_forward, rel=1e-4, abs=1e-10)
     qs = np.stack([s.q_target for s in many])
     errs = random_set.evaluate(qs, verify=True, chunk=3)
-    np.testing.assert_allclose(errs["err_projection"], [s.err_projection for s in many], rtol=1e-6)
-    np.testing.assert_allclose(errs["err_forward_ee"], [s.err_forward_ee for s in many], rtol=1e-3, atol=1e-11)
+    np.testing.assert_allclose(errs.err_projection, [s.err_projection for s in many], rtol=1e-6)
+    np.testing.assert_allclose(errs.err_forward_ee, [s.err_forward_ee for s in many], rtol=1e-3, atol=1e-11)
 
 
 def test_joint_and_hand_targets_agree(random_set: SynergySet, arm: sp.Robot, targets: np.ndarray) -> None:
     q_target = inverse_kinematics(arm, targets[7])
     a = random_set.solve(q_target=q_target, verify=False)
     b = random_set.solve(ee_target=targets[7][:2], verify=False)  # planar: (x, y) is enough
-    np.testing.assert_allclose(a.b, b.b, rtol=0, atol=1e-6 * np.abs(a.b).max())
+    np.testing.assert_allclose(a.beta, b.beta, rtol=0, atol=1e-6 * np.abs(a.beta).max())
 
 
 def test_inverse_kinematics_respects_limits(arm: sp.Robot) -> None:
@@ -116,7 +121,7 @@ def test_unreachable_targets_are_clear_errors(random_set: SynergySet, arm: sp.Ro
         random_set.solve(ee_target=[0.0, -0.05])  # behind the shoulder: needs an elbow beyond its limits
     with pytest.raises(sp.UnreachableTargetError, match="off the plane"):
         random_set.solve(ee_target=[0.1, 0.4, 0.2])
-    with pytest.raises(sp.UnreachableTargetError, match="outside its limits"):
+    with pytest.raises(sp.JointLimitError, match="outside its limits"):
         random_set.solve(q_target=[0.5, -0.3])
 
 
@@ -146,7 +151,7 @@ def test_table1_writes_json(tmp_path: Path) -> None:
     data = json.loads((tmp_path / "table1.json").read_text())
     for cls in ("minimum_jerk", "random"):
         for key in ("err_interpolation_max", "err_projection_max", "err_forward_max", "err_forward_ee_max"):
-            assert data[cls][key] == pytest.approx(res[cls][key])
+            assert data[cls][key] == pytest.approx(res.record[cls][key])
             assert np.isfinite(data[cls][key]) and data[cls][key] >= 0
     assert len(data["targets"]) == 5
 
@@ -200,4 +205,4 @@ def test_solutions_do_not_depend_on_the_urdf_zero_angle(arm: sp.Robot, tmp_path:
     np.testing.assert_allclose(circle_targets(rezeroed, 5, 0.1), targets, atol=1e-12)
     ea = a.evaluate(np.stack([inverse_kinematics(arm, t) for t in targets]))
     eb = b.evaluate(np.stack([inverse_kinematics(rezeroed, t) for t in targets]))
-    np.testing.assert_allclose(eb["err_projection"], ea["err_projection"], rtol=1e-6)
+    np.testing.assert_allclose(eb.err_projection, ea.err_projection, rtol=1e-6)

@@ -19,8 +19,7 @@ from synergy_pin.synthesis import reduce
 @pytest.fixture(scope="module")
 def small_set(random_set: SynergySet) -> SynergySet:
     red = reduce(random_set, np.array([[0.3, 1.0], [1.2, 1.4], [0.9, 2.2], [0.1, 0.6]]))
-    red.info["development"] = {"seed": 0}
-    return red
+    return red.with_info(development={"seed": 0})
 
 
 @pytest.fixture(scope="module")
@@ -32,13 +31,13 @@ def heavier(tmp_path_factory: pytest.TempPathFactory) -> sp.Robot:
 
 
 def test_round_trip_solves_exactly_as_before(small_set: SynergySet, tmp_path: Path) -> None:
-    path = small_set.save(tmp_path / "arm.npz")
-    loaded = SynergySet.load(path)
+    path = sp.save(small_set, tmp_path / "arm.npz")
+    loaded = sp.load(path)
     np.testing.assert_array_equal(loaded.phi, small_set.phi)
     np.testing.assert_array_equal(loaded.theta.a, small_set.theta.a)
     q = np.array([[0.5, 1.2], [1.0, 1.9]])
     for a, b in zip(small_set.solve_many(q_targets=q), loaded.solve_many(q_targets=q)):
-        np.testing.assert_array_equal(a.b, b.b)
+        np.testing.assert_array_equal(a.beta, b.beta)
         assert a.err_forward_ee == b.err_forward_ee
     meta = read_metadata(path)
     assert meta["format_version"] == 1
@@ -54,7 +53,7 @@ def test_round_trip_solves_exactly_as_before(small_set: SynergySet, tmp_path: Pa
 
 def test_a_failed_write_leaves_nothing_behind(small_set: SynergySet, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     target = tmp_path / "arm.npz"
-    small_set.save(target)
+    sp.save(small_set, target)
     before = target.read_bytes()
 
     def crash(*args, **kwargs):
@@ -62,27 +61,27 @@ def test_a_failed_write_leaves_nothing_behind(small_set: SynergySet, tmp_path: P
 
     monkeypatch.setattr(np, "savez", crash)
     with pytest.raises(RuntimeError, match="disk on fire"):
-        small_set.save(target)
+        sp.save(small_set, target)
     assert target.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["arm.npz"]
 
 
 def test_corrupt_truncated_and_foreign_files(small_set: SynergySet, tmp_path: Path) -> None:
-    good = small_set.save(tmp_path / "good.npz").read_bytes()
+    good = sp.save(small_set, tmp_path / "good.npz").read_bytes()
     truncated = tmp_path / "truncated.npz"
     truncated.write_bytes(good[: len(good) // 2])
     with pytest.raises(sp.SynergyFileError, match="corrupt or truncated"):
-        SynergySet.load(truncated)
+        sp.load(truncated)
     garbage = tmp_path / "garbage.npz"
     garbage.write_bytes(b"not a zip file at all" * 10)
     with pytest.raises(sp.SynergyFileError, match="corrupt or truncated"):
-        SynergySet.load(garbage)
+        sp.load(garbage)
     foreign = tmp_path / "foreign.npz"
     np.savez(foreign, x=np.zeros(3))
     with pytest.raises(sp.SynergyFileError, match="not a synergy-pin synergy file"):
-        SynergySet.load(foreign)
+        sp.load(foreign)
     with pytest.raises(sp.SynergyFileError, match="does not exist"):
-        SynergySet.load(tmp_path / "missing.npz")
+        sp.load(tmp_path / "missing.npz")
     # wrong shapes inside an otherwise valid file
     with np.load(tmp_path / "good.npz", allow_pickle=False) as npz:
         arrays = {k: npz[k] for k in npz.files}
@@ -90,14 +89,14 @@ def test_corrupt_truncated_and_foreign_files(small_set: SynergySet, tmp_path: Pa
     bad = tmp_path / "bad_shape.npz"
     np.savez(bad, **arrays)
     with pytest.raises(sp.SynergyFileError, match="theta_v has shape"):
-        SynergySet.load(bad)
+        sp.load(bad)
 
 
 def test_another_body_is_refused_then_adapted(small_set: SynergySet, heavier: sp.Robot, tmp_path: Path) -> None:
-    path = small_set.save(tmp_path / "arm.npz")
+    path = sp.save(small_set, tmp_path / "arm.npz")
     with pytest.raises(sp.FingerprintMismatchError, match="adapt=True"):
-        SynergySet.load(path, heavier)
-    adapted = SynergySet.load(path, heavier, adapt=True)
+        sp.load(path, heavier)
+    adapted = sp.load(path, heavier, adapt=True)
     np.testing.assert_array_equal(adapted.theta.q, small_set.theta.q)
     np.testing.assert_allclose(adapted.phi, sp.inverse_dynamics(heavier, *(getattr(small_set.theta, k) for k in "qva")))
     assert not np.allclose(adapted.phi, small_set.phi)

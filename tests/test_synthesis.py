@@ -29,7 +29,8 @@ def test_reduction_makes_one_synergy_per_proto_task(random_set: SynergySet, arm:
     red = reduce(random_set, protos)
     assert red.n_synergies == 3
     # Θ_k = Θ0 a_k and Φ_k = D(Θ_k)
-    _, q, v, a = random_set.interpolate(protos)
+    plan = random_set.interpolate(protos).trajectory
+    q, v, a = plan.q, plan.v, plan.a
     np.testing.assert_allclose(red.theta.q, q)
     np.testing.assert_allclose(red.phi, sp.inverse_dynamics(arm, q, v, a), atol=1e-12)
     # Each proto-task is solved exactly by its own synergy, and the synergy drives the arm there.
@@ -40,12 +41,20 @@ def test_reduction_makes_one_synergy_per_proto_task(random_set: SynergySet, arm:
     assert red.info["proto_tasks"] == protos.tolist()
 
 
-def test_development_meets_the_papers_reduction(development, random_set: SynergySet) -> None:
-    # Paper: about 6 synergies bring the mean projection error to about 1e-3 (15-fold from 90).
-    last = development.steps[-1]
-    assert development.converged and last.mean_error < 1e-3
-    assert last.n_synergies <= 8, [s.mean_error for s in development.steps]
-    assert random_set.n_synergies / last.n_synergies >= 11
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_development_meets_the_papers_reduction(seed: int, development, random_set: SynergySet) -> None:
+    """Paper: "about 6" synergies bring the mean err_P to about 1e-3, a 15-fold reduction from 90.
+
+    We read "about 6" as 6 ± 2 and check it for three development seeds (the
+    seed draws the first two proto-tasks), so the bound is not a property of seed 0.
+    8 synergies is an 11-fold reduction.
+    """
+    dev = development if seed == 0 else develop(random_set, target_error=1e-3, max_synergies=12, seed=seed)
+    last = dev.steps[-1]
+    assert dev.converged and last.mean_error < 1e-3
+    assert last.n_synergies <= 6 + 2, [s.mean_error for s in dev.steps]
+    if seed:
+        return
     assert development.steps[0].n_synergies == 2
     # each step adds the worst grid target of the previous one
     for prev, step in zip(development.steps, development.steps[1:]):
@@ -87,7 +96,7 @@ def test_batched_subset_evaluation_matches_one_by_one(random_set: SynergySet, ta
     idx = random_subsets(random_set.n_synergies, 6, 5, seed=1)
     batched = evaluate_subsets(random_set, idx, table_targets)
     for s, sub in enumerate(idx):
-        ref = random_set.subset(sub).evaluate(table_targets)["err_projection"]
+        ref = random_set.subset(sub).evaluate(table_targets).err_projection
         np.testing.assert_allclose(batched[s], ref, rtol=1e-9)
 
 
@@ -115,4 +124,4 @@ def test_pca_set(random_set: SynergySet) -> None:
 def test_projection_error_predicts_forward_error(development) -> None:
     g = workspace_grid(development.synergies.robot, 225)
     e = development.synergies.evaluate(g.q, verify=True)
-    assert rank_correlation(e["err_projection"], e["err_forward_ee"]) > 0.8
+    assert rank_correlation(e.err_projection, e.err_forward_ee) > 0.8

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import base64
 import errno
 import os
@@ -21,7 +23,7 @@ import synergy_pin as sp
 from synergy_pin import signals, viewer
 from synergy_pin.exceptions import InvalidInputError
 from synergy_pin.kinematics import ee_positions
-from synergy_pin.synergies import Solution, SynergySet
+from synergy_pin import Solution, SynergySet
 from synergy_pin.trajectory import Trajectory
 from synergy_pin.tasks import circle_targets
 
@@ -80,7 +82,7 @@ def animation_of(commands: list[dict]) -> dict[str, dict]:
 def expected_placement(robot: sp.Robot, x: np.ndarray, geometry: str) -> pin.SE3:
     data = robot.model.createData()
     gdata = pin.GeometryData(robot.visual_model)
-    pin.forwardKinematics(robot.model, data, robot.to_configuration(x))
+    pin.forwardKinematics(robot.model, data, robot.to_pinocchio(x))
     pin.updateGeometryPlacements(robot.model, data, robot.visual_model, gdata)
     return gdata.oMg[robot.visual_model.getGeometryId(geometry)]
 
@@ -252,7 +254,8 @@ def reach_of(robot: sp.Robot, dq: np.ndarray, n_steps: int = 60) -> Solution:
     traj = Trajectory(t, q[None], np.zeros_like(q)[None], np.zeros_like(q)[None])
     zero = np.zeros(1)
     u = np.zeros((n_steps + 1, robot.nv))
-    return Solution(q[-1], ee_positions(robot, q[-1]), zero, zero, u, u, traj, None, 0.0, 0.0, None, None, True)
+    return Solution(robot, None, robot.q0, q[-1], ee_positions(robot, q[-1]), zero, zero, u, u, traj, None,
+                    0.0, 0.0, None, None, True)
 
 
 def test_example_robot_data_meshes_load_and_render(tmp_path):
@@ -288,8 +291,7 @@ def test_example_robot_data_meshes_load_and_render(tmp_path):
 
 
 def test_robot_without_visuals_gets_a_skeleton(solutions, tmp_path):
-    bare = sp.Robot.load("planar_arm_2dof")
-    bare.visual_model = None
+    bare = dataclasses.replace(sp.Robot.load("planar_arm_2dof"), visual_model=None)
     out = Path(viewer.replay(bare, solutions, tmp_path / "bare.html"))
     cmds = decode_commands(out.read_text(encoding="utf-8"))
     objects = {c["path"] for c in cmds if c["type"] == "set_object"}

@@ -2,7 +2,12 @@
 
 Notation: K dynamic responses θ_k with velocities θ̇_k and accelerations θ̈_k,
 sampled on N+1 points, each (K, N+1, nv); synergies φ_k = D(θ_k), (K, N+1, nv);
-M tasks at once.
+M tasks at once; combinators ``alpha`` (M, K) over the responses and ``beta``
+(M, K) over the synergies.
+
+Interpolation conditions are *rows* (see :mod:`synergy_pin.tasks.conditions`):
+``(n, "q")`` asks the interpolant's posture at sample ``n`` to take a value,
+``(n, "v")`` its velocity.
 """
 
 from __future__ import annotations
@@ -12,6 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
+
+from ..exceptions import InvalidInputError
+from ..tasks.conditions import POINT_TO_POINT, Row
 
 __all__ = [
     "constraint_matrix",
@@ -23,11 +31,25 @@ __all__ = [
 
 
 def constraint_matrix(
-    theta_q: NDArray[np.float64], theta_v: NDArray[np.float64], q0: NDArray[np.float64]
+    theta_q: NDArray[np.float64],
+    theta_v: NDArray[np.float64],
+    q0: NDArray[np.float64],
+    rows: tuple[Row, ...] = POINT_TO_POINT,
 ) -> NDArray[np.float64]:
-    """Boundary constraints of the interpolant: (4 nv, K) rows θ(0)-q0, θ̇(0), θ(T)-q0, θ̇(T)."""
-    dq = theta_q[:, [0, -1]] - q0  # (K, 2, nv)
-    return np.concatenate([dq[:, 0].T, theta_v[:, 0].T, dq[:, 1].T, theta_v[:, -1].T], axis=0)
+    """Linear conditions on the interpolant: (len(rows) nv, K).
+
+    A ``(n, "q")`` row block is θ(t_n) - q0, a ``(n, "v")`` block is θ̇(t_n); with
+    the default rows: θ(0)-q0, θ̇(0), θ(T)-q0, θ̇(T).
+    """
+    blocks = []
+    for n, quantity in rows:
+        if quantity == "q":
+            blocks.append((theta_q[:, n] - q0).T)
+        elif quantity == "v":
+            blocks.append(theta_v[:, n].T)
+        else:
+            raise InvalidInputError(f"unknown interpolation row quantity {quantity!r}; use 'q' or 'v'")
+    return np.concatenate(blocks, axis=0)
 
 
 @dataclass(frozen=True)
@@ -42,7 +64,7 @@ class Interpolator:
     would jump with where the URDF puts each joint's zero. Centred coordinates
     give the same answer for every description of the same body.
 
-    ``C``: (4 nv, K) from :func:`constraint_matrix`; ``pinv``: (K, 4 nv) its pseudo-inverse.
+    ``C``: (R nv, K) from :func:`constraint_matrix`; ``pinv``: (K, R nv) its pseudo-inverse.
 
     Singular values below ``rtol`` times the largest are dropped: responses
     that end at rest leave final-velocity rows of size ~1e-10 that would
@@ -54,28 +76,30 @@ class Interpolator:
 
     @classmethod
     def build(
-        cls, theta_q: NDArray[np.float64], theta_v: NDArray[np.float64], q0: NDArray[np.float64], rtol: float = 1e-9
+        cls,
+        theta_q: NDArray[np.float64],
+        theta_v: NDArray[np.float64],
+        q0: NDArray[np.float64],
+        rows: tuple[Row, ...] = POINT_TO_POINT,
+        rtol: float = 1e-9,
     ) -> "Interpolator":
-        C = constraint_matrix(theta_q, theta_v, q0)
+        C = constraint_matrix(theta_q, theta_v, q0, rows)
         return cls(C, scipy.linalg.pinv(C, atol=0.0, rtol=rtol))
 
-    def solve(self, displacements: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``a`` (M, K) for tasks moving by ``displacements`` qT - q0 (M, nv), at rest at both ends."""
-        M, nv = displacements.shape
-        rhs = np.zeros((4 * nv, M))
-        rhs[2 * nv : 3 * nv] = displacements.T
-        return (self.pinv @ rhs).T
+    def solve(self, rhs: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``alpha`` (M, K) for right-hand sides (M, R nv): per row block, qT - q0 or a velocity."""
+        return (self.pinv @ np.ascontiguousarray(rhs.T)).T
 
 
-def combine(a: NDArray[np.float64], theta: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Σ_k a_k θ_k: (M, K) combinators times (K, ...) responses -> (M, ...)."""
+def combine(c: NDArray[np.float64], theta: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Σ_k c_k θ_k: (M, K) combinators times (K, ...) responses or synergies -> (M, ...)."""
     K = theta.shape[0]
-    return (a @ theta.reshape(K, -1)).reshape((a.shape[0],) + theta.shape[1:])
+    return (c @ theta.reshape(K, -1)).reshape((c.shape[0],) + theta.shape[1:])
 
 
-def combine_about(a: NDArray[np.float64], theta_q: NDArray[np.float64], q0: NDArray[np.float64]) -> NDArray[np.float64]:
-    """q0 + Σ_k a_k (θ_k - q0) without forming θ - q0: (M, K), (K, N+1, nv) -> (M, N+1, nv)."""
-    return combine(a, theta_q) + (1.0 - a.sum(axis=1))[:, None, None] * q0
+def combine_about(alpha: NDArray[np.float64], theta_q: NDArray[np.float64], q0: NDArray[np.float64]) -> NDArray[np.float64]:
+    """q0 + Σ_k α_k (θ_k - q0) without forming θ - q0: (M, K), (K, N+1, nv) -> (M, N+1, nv)."""
+    return combine(alpha, theta_q) + (1.0 - alpha.sum(axis=1))[:, None, None] * q0
 
 
 @dataclass(frozen=True)
@@ -83,13 +107,14 @@ class Projector:
     """Least-squares projection of torques onto span(Φ) in the L2([0, T]) norm.
 
     With trapezoidal weights w (N+1,), ``b = argmin ∫ ||ũ - Φb||² dt`` is an
-    ordinary least-squares problem on rows scaled by √w. We factor the scaled
+    ordinary least-squares problem on rows scaled by √w.
+    ``coef`` maps the coordinates ``Uᵀy`` to ``beta``. We factor the scaled
     Φ once by a thin SVD (singular values below ``rtol · s_max`` dropped).
     """
 
     sqrt_w: NDArray[np.float64]  # (N+1, 1)
     U: NDArray[np.float64]  # (L, r), L = (N+1) nv
-    coef: NDArray[np.float64]  # (K, r): b = coef @ (U.T y)
+    coef: NDArray[np.float64]  # (K, r): beta = coef @ (U.T y)
 
     @classmethod
     def build(cls, phi: NDArray[np.float64], weights: NDArray[np.float64], rtol: float | None = None) -> "Projector":
@@ -102,7 +127,7 @@ class Projector:
         return cls(sqrt_w, np.ascontiguousarray(U[:, :r]), (Vt[:r].T / s[:r]))
 
     def project(self, u: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """``b`` (M, K) and ``err_P`` (M,) [N·m·s^½] for torques u (M, N+1, nv).
+        """``beta`` (M, K) and ``err_P`` (M,) [N·m·s^½] for torques u (M, N+1, nv).
 
         ``err_P = sqrt(∫ ||ũ - Φb||² dt)``. By orthogonality it equals
         ``sqrt(||y||² - ||Uᵀy||²)``; that saves a second pass over U. The

@@ -1,0 +1,94 @@
+"""Model cards: the per-arm set-up a URDF does not say (start posture, hand frame, locked joints).
+
+A card is a JSON object with these keys, all optional:
+
+- ``description``: free text;
+- ``end_effector``: the frame to reach with;
+- ``q0``: the start posture, one number per joint coordinate of the model
+  *after* locking [rad | m] (continuous joints as unwrapped angles);
+- ``lock``: joints frozen at their start value (e.g. gripper fingers);
+- ``workspace_span``: half-width [rad | m] of the joint box around ``q0`` that
+  exploration, development grids and held-out reaches cover.
+
+The cards of the bundled arms and of the example-robot-data arms live in
+``models/cards/<name>.json``. A user's URDF ``arm.urdf`` picks up a side-car
+card ``arm.json`` next to it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..exceptions import RobotLoadError
+
+__all__ = ["ModelCard", "read_card", "CARD_KEYS"]
+
+CARD_KEYS = ("description", "end_effector", "q0", "lock", "workspace_span")
+
+
+@dataclass(frozen=True)
+class ModelCard:
+    """A validated model card (see the module docstring for the keys)."""
+
+    description: str = ""
+    end_effector: str | None = None
+    q0: tuple[float, ...] | None = None
+    lock: tuple[str, ...] | None = None
+    workspace_span: float | None = None
+    path: str | None = None
+
+    @classmethod
+    def from_mapping(cls, data: Any, where: str) -> "ModelCard":
+        """Validate a decoded JSON object; ``where`` names it in messages."""
+        if not isinstance(data, dict):
+            raise RobotLoadError(f"model card {where} must hold a JSON object with keys {', '.join(CARD_KEYS)}")
+        unknown = sorted(set(data) - set(CARD_KEYS))
+        if unknown:
+            raise RobotLoadError(
+                f"model card {where} has unknown key(s) {', '.join(unknown)}; known keys: {', '.join(CARD_KEYS)}"
+            )
+        desc = data.get("description", "")
+        if not isinstance(desc, str):
+            raise RobotLoadError(f"model card {where}: 'description' must be a string")
+        ee = data.get("end_effector")
+        if ee is not None and not isinstance(ee, str):
+            raise RobotLoadError(f"model card {where}: 'end_effector' must be a frame name (a string), got {ee!r}")
+        q0 = data.get("q0")
+        if q0 is not None:
+            if not isinstance(q0, list) or not all(_is_number(v) for v in q0):
+                raise RobotLoadError(f"model card {where}: 'q0' must be a list of numbers [rad | m], got {_short(q0)}")
+            q0 = tuple(float(v) for v in q0)
+        lock = data.get("lock")
+        if lock is not None:
+            if not isinstance(lock, list) or not all(isinstance(v, str) for v in lock):
+                raise RobotLoadError(f"model card {where}: 'lock' must be a list of joint names, got {_short(lock)}")
+            lock = tuple(lock)
+        span = data.get("workspace_span")
+        if span is not None and (not _is_number(span) or not math.isfinite(span) or span <= 0):
+            raise RobotLoadError(f"model card {where}: 'workspace_span' must be a number > 0 [rad | m], got {_short(span)}")
+        return cls(desc, ee, q0, lock, None if span is None else float(span), None)
+
+
+def read_card(path: Path) -> ModelCard | None:
+    """The card at ``path``, or ``None`` when there is no such file."""
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise RobotLoadError(f"model card {path} is not valid JSON: {exc}") from None
+    card = ModelCard.from_mapping(data, str(path))
+    return ModelCard(card.description, card.end_effector, card.q0, card.lock, card.workspace_span, str(path))
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _short(v: Any) -> str:
+    text = repr(v)
+    return text if len(text) <= 60 else text[:57] + "..."

@@ -1,0 +1,297 @@
+"""The :class:`Robot`: a frozen description of a fixed-base arm.
+
+Coordinates follow the naming rule of :mod:`synergy_pin.robot.chart`: ``q`` is
+always joint coordinates (nv), ``q_pin`` Pinocchio's configuration (nq).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any, Sequence
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+from ..exceptions import InvalidInputError
+from ..threads import limit_blas_threads
+from ..limits import LIMIT_TOLERANCE, JointLimits, TorqueLimits
+from ..validation import as_float_array, count
+from . import loading
+from .cards import ModelCard
+from .chart import JointChart
+from .fingerprint import dynamics_fingerprint
+
+__all__ = ["Robot", "default_threads"]
+
+
+def default_threads() -> int:
+    """Threads for batched dynamics: ``$SYNERGY_PIN_THREADS``, else every core."""
+    env = os.environ.get("SYNERGY_PIN_THREADS")
+    if env:
+        try:
+            return max(1, int(env))
+        except ValueError:
+            pass
+    return max(1, os.cpu_count() or 1)
+
+
+@dataclass(frozen=True, eq=False)
+class Robot:
+    """A fixed-base arm ready for synergy synthesis. Build one with :meth:`Robot.load`.
+
+    - ``model``: the Pinocchio model (reduced by locked joints);
+    - ``visual_model``: its visual geometry, or ``None`` if meshes could not load;
+    - ``source``: how the robot was named when loaded; ``source_kind``: ``"file"``,
+      ``"bundled"`` or ``"example-robot-data"``; ``source_record``: the stable form
+      written to synergy files (an absolute path for a file);
+    - ``end_effector`` / ``ee_frame_id``: the frame whose position is reached for;
+    - ``q0``: (nv,) start posture [rad | m];
+    - ``chart``: the joint-coordinate chart (:class:`~synergy_pin.robot.chart.JointChart`);
+    - ``lower`` / ``upper``: (nv,) joint limits [rad | m] (``±inf`` when unbounded);
+    - ``effort``: (nv,) torque limits [N·m | N] (``inf`` when the URDF gives none);
+    - ``damping``: (nv,) viscous joint damping [N·m·s/rad | N·s/m];
+    - ``task_axes``: world axes (0=x, 1=y, 2=z) along which the end effector can move;
+    - ``workspace_span``: half-width [rad | m] of the joint box around ``q0`` that
+      exploration, development grids and held-out reaches cover (``None``: the
+      whole joint range). See :meth:`workspace_box`;
+    - ``n_threads``: threads for the batched dynamics.
+
+    A robot never changes: :meth:`with_q0` returns a new one.
+    """
+
+    model: pin.Model
+    visual_model: Any
+    source: str
+    source_kind: str
+    source_record: str
+    end_effector: str
+    ee_frame_id: int
+    q0: NDArray[np.float64]
+    chart: JointChart
+    lower: NDArray[np.float64]
+    upper: NDArray[np.float64]
+    effort: NDArray[np.float64]
+    damping: NDArray[np.float64]
+    task_axes: tuple[int, ...]
+    locked_joints: tuple[str, ...] = ()
+    workspace_span: float | None = None
+    n_threads: int = 1
+    urdf_path: str | None = None
+    package_dirs: tuple[str, ...] = ()
+    card: ModelCard | None = None
+
+    # ------------------------------------------------------------------ loading
+    @classmethod
+    def load(
+        cls,
+        source: str | os.PathLike[str],
+        end_effector: str | None = None,
+        *,
+        locked_joints: Sequence[str] | None = None,
+        q0: ArrayLike | None = None,
+        n_threads: int | None = None,
+        workspace_span: float | None = None,
+    ) -> "Robot":
+        """Load a fixed-base arm.
+
+        Parameters
+        ----------
+        source:
+            a URDF file path, the name of a bundled model (see
+            :func:`~synergy_pin.robot.bundled_models`, e.g. ``"planar_arm_2dof"``)
+            or an example-robot-data name (``"ur5"``, ``"panda"``, ...).
+        end_effector:
+            name of the frame to reach with; defaults to the model card's choice,
+            else the last frame of the chain.
+        locked_joints:
+            joints frozen at their start value with ``pin.buildReducedModel``
+            (e.g. gripper fingers). ``None`` uses the model card's list
+            (``[]`` locks nothing).
+        q0:
+            (nv,) start posture [rad | m] in the (reduced) joint coordinates;
+            defaults to the model card's posture, else the model's own.
+        n_threads:
+            threads for the batched dynamics (default: all cores, or
+            ``$SYNERGY_PIN_THREADS``).
+        workspace_span:
+            half-width [rad | m] of the region around ``q0`` to work in; default:
+            the model card's value, else the whole joint range.
+        """
+        limit_blas_threads()
+        src = loading.resolve_source(source)
+        card = src.card() or ModelCard()
+        built = loading.build_model(src)
+        loading.reject_floating_base(built.model, src.name)
+        lock = list(card.lock or ()) if locked_joints is None else list(locked_joints)
+        if lock:
+            built = loading.lock_joints(built, lock, src.name)
+        model = built.model
+        loading.check_joint_types(model, src.name)
+        chart = JointChart.of(model)
+        ee = loading.choose_end_effector(model, end_effector if end_effector is not None else card.end_effector, src.name)
+        frame_id = loading.frame_index(model, ee)
+        lower, upper, effort = loading.joint_limits(model, chart)
+        threads = default_threads() if n_threads is None else count("n_threads", n_threads, 1)
+        if q0 is not None:
+            start = np.asarray(q0, dtype=float)
+        elif card.q0 is not None:
+            start = np.asarray(card.q0, dtype=float)
+        else:
+            # The model's own reference posture may sit on or just outside a limit.
+            start = np.clip(chart.from_pinocchio(built.q_ref), lower, upper)
+        robot = cls(
+            model=model,
+            visual_model=built.visual,
+            source=src.name,
+            source_kind=src.kind,
+            source_record=src.record,
+            end_effector=ee,
+            ee_frame_id=frame_id,
+            q0=np.zeros(chart.nv),
+            chart=chart,
+            lower=lower,
+            upper=upper,
+            effort=effort,
+            damping=np.array(model.damping, dtype=float).copy(),
+            task_axes=loading.find_task_axes(model, frame_id, chart, lower, upper),
+            locked_joints=tuple(lock),
+            workspace_span=_span(workspace_span if workspace_span is not None else card.workspace_span),
+            n_threads=threads,
+            urdf_path=built.urdf_path,
+            package_dirs=built.package_dirs,
+            card=card if card.path is not None else None,
+        )
+        return robot.with_q0(start)
+
+    def with_q0(self, q0: ArrayLike) -> "Robot":
+        """The same arm with another start posture (nv,) [rad | m], checked against the limits."""
+        return dataclasses.replace(self, q0=self.check_configuration("q0", q0).copy())
+
+    def with_threads(self, n_threads: int) -> "Robot":
+        """The same arm with another thread count for the batched dynamics."""
+        return dataclasses.replace(self, n_threads=count("n_threads", n_threads, 1))
+
+    # ---------------------------------------------------------------- properties
+    @property
+    def nv(self) -> int:
+        """Number of degrees of freedom (= number of joint coordinates)."""
+        return int(self.model.nv)
+
+    @property
+    def name(self) -> str:
+        return str(self.model.name)
+
+    @property
+    def angular(self) -> NDArray[np.bool_]:
+        """(nv,) True where the coordinate is an angle (differences wrap)."""
+        return self.chart.angular
+
+    @cached_property
+    def continuous(self) -> NDArray[np.bool_]:
+        """(nv,) True for unbounded (``continuous``) joints."""
+        return self.chart.continuous
+
+    @cached_property
+    def has_damping(self) -> bool:
+        return bool(np.any(self.damping != 0.0))
+
+    @property
+    def is_planar(self) -> bool:
+        """True when the end effector moves in a plane (2 task axes)."""
+        return len(self.task_axes) == 2
+
+    @cached_property
+    def fingerprint(self) -> str:
+        """Stable hash of the dynamics: kinematic tree, inertias, limits, damping, gravity.
+
+        Two robots with the same fingerprint have the same ``D``; synergy files
+        record it so they are not silently reused on another body.
+        """
+        return dynamics_fingerprint(self.model)
+
+    @cached_property
+    def joint_names(self) -> list[str]:
+        """Name of the joint owning each of the nv coordinates."""
+        out: list[str] = []
+        for j in range(1, self.model.njoints):
+            out += [self.model.names[j]] * self.model.joints[j].nv
+        return out
+
+    @cached_property
+    def joint_limits(self) -> JointLimits:
+        """The position limits as a constraint object."""
+        return JointLimits(self.lower, self.upper, tuple(self.joint_names))
+
+    @cached_property
+    def torque_limits(self) -> TorqueLimits:
+        """The URDF effort limits as a constraint object."""
+        return TorqueLimits(self.effort, tuple(self.joint_names))
+
+    def finite_limits(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Joint limits with unbounded joints replaced by ``q0 ± π``: (nv,), (nv,)."""
+        lo = np.where(np.isfinite(self.lower), self.lower, self.q0 - np.pi)
+        hi = np.where(np.isfinite(self.upper), self.upper, self.q0 + np.pi)
+        return lo, hi
+
+    def workspace_box(self, margin: float = 0.0) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Joint box (nv,), (nv,) [rad | m] of the region to work in.
+
+        The joint limits (unbounded joints: ``q0 ± π``) intersected with
+        ``q0 ± workspace_span``, then shrunk by ``margin`` (a fraction of each
+        side's width) at both ends.
+        """
+        lo, hi = self.finite_limits()
+        if self.workspace_span is not None:
+            lo = np.maximum(lo, self.q0 - self.workspace_span)
+            hi = np.minimum(hi, self.q0 + self.workspace_span)
+        width = hi - lo
+        return lo + margin * width, hi - margin * width
+
+    # ------------------------------------------------------------------- charts
+    def to_pinocchio(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Joint coordinates (..., nv) -> Pinocchio configurations (..., nq)."""
+        return self.chart.to_pinocchio(q)
+
+    def from_pinocchio(self, q_pin: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Pinocchio configurations (..., nq) -> joint coordinates (..., nv)."""
+        return self.chart.from_pinocchio(q_pin)
+
+    def difference(self, q1: NDArray[np.float64], q2: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``q1 - q2`` with angle differences wrapped to (-π, π]: (..., nv) -> (..., nv)."""
+        return self.chart.difference(q1, q2)
+
+    # -------------------------------------------------------------- validation
+    def check_configuration(self, name: str, q: ArrayLike, *, tol: float = LIMIT_TOLERANCE) -> NDArray[np.float64]:
+        """Validate a (nv,) posture: right size, finite, inside the joint limits."""
+        arr = as_float_array(name, q, (self.nv,), hint=f"{self.name} has {self.nv} joints")
+        self.joint_limits.check(name, arr, tol=tol)
+        return arr
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-friendly summary used in metadata and reports."""
+        return {
+            "source": self.source,
+            "name": self.name,
+            "nv": self.nv,
+            "end_effector": self.end_effector,
+            "locked_joints": list(self.locked_joints),
+            "fingerprint": self.fingerprint,
+            "joint_names": self.joint_names,
+            "workspace_span": self.workspace_span,
+        }
+
+
+def _span(value: Any) -> float | None:
+    if value is None:
+        return None
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"workspace span must be a number > 0 [rad | m], got {value!r}") from None
+    if not np.isfinite(v) or v <= 0:
+        raise InvalidInputError(f"workspace span must be a finite number > 0, got {value!r}")
+    return v

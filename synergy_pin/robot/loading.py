@@ -1,0 +1,295 @@
+"""From a robot's name or file to the pieces of a :class:`~synergy_pin.robot.Robot`.
+
+One place resolves what a robot source names (a URDF file, a bundled model, an
+example-robot-data arm); :mod:`synergy_pin.storage` records the same
+resolution in synergy files. Then the model is built, joints are locked, joint
+types are checked, the end effector is chosen and the task axes are found.
+Nothing here builds a :class:`Robot`: :meth:`Robot.load` assembles the pieces.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from ..exceptions import RobotLoadError, UnsupportedJointError
+from .cards import ModelCard, read_card
+from .chart import JointChart, is_continuous_joint
+
+__all__ = [
+    "MODELS_DIR",
+    "CARDS_DIR",
+    "RobotSource",
+    "BuiltModel",
+    "bundled_models",
+    "resolve_source",
+    "build_model",
+    "lock_joints",
+    "check_joint_types",
+    "choose_end_effector",
+    "frame_index",
+    "joint_limits",
+    "find_task_axes",
+]
+
+
+def _models_dir() -> Path:
+    """Folder holding the bundled URDFs (inside the wheel, or the source tree)."""
+    here = Path(__file__).resolve().parent.parent
+    for candidate in (here / "_models", here.parent / "models"):
+        if candidate.is_dir():
+            return candidate
+    return here.parent / "models"
+
+
+MODELS_DIR: Path = _models_dir()
+CARDS_DIR: Path = MODELS_DIR / "cards"
+
+SOURCE_KINDS = ("file", "bundled", "example-robot-data")
+
+
+def bundled_models() -> list[str]:
+    """Names of the URDFs shipped in ``models/`` (without the extension)."""
+    return sorted(p.stem for p in MODELS_DIR.glob("*.urdf"))
+
+
+def _names_a_file(source: str) -> bool:
+    """True when a robot source is written as a file path (an extension or a folder in it)."""
+    return Path(source).suffix.lower() in (".urdf", ".xml") or os.sep in source or "/" in source
+
+
+@dataclass(frozen=True)
+class RobotSource:
+    """What a robot source names.
+
+    ``kind``: ``"file"``, ``"bundled"`` or ``"example-robot-data"``; ``name``: the
+    source as the user gave it; ``record``: the stable form written to synergy
+    files (an absolute path for a file, else the name); ``urdf_path``: the URDF
+    file for ``file`` and ``bundled`` (``None`` until example-robot-data loads it).
+    """
+
+    kind: str
+    name: str
+    record: str
+    urdf_path: str | None
+
+    def card(self) -> ModelCard | None:
+        """The model card of this source: the side-car ``<urdf>.json``, or the shipped card."""
+        if self.kind == "file":
+            assert self.urdf_path is not None
+            return read_card(Path(self.urdf_path).with_suffix(".json"))
+        return read_card(CARDS_DIR / f"{self.name}.json")
+
+
+def resolve_source(source: str | os.PathLike[str]) -> RobotSource:
+    """Decide what ``source`` names, without loading anything.
+
+    A path-like string (an extension or a folder in it) or an existing file is a
+    URDF file; else a bundled model name; else an example-robot-data name
+    (checked when it is loaded).
+    """
+    src = os.fspath(source)
+    path = Path(src)
+    if _names_a_file(src) or path.is_file():
+        if not path.is_file():
+            raise RobotLoadError(
+                f"URDF file '{src}' does not exist; give a path to a .urdf file, "
+                f"a bundled model ({', '.join(bundled_models())}) or an "
+                "example-robot-data name such as 'ur5'"
+            )
+        resolved = str(path.resolve())
+        return RobotSource("file", src, resolved, resolved)
+    if src in bundled_models():
+        return RobotSource("bundled", src, src, str(MODELS_DIR / f"{src}.urdf"))
+    return RobotSource("example-robot-data", src, src, None)
+
+
+@dataclass(frozen=True)
+class BuiltModel:
+    """A model as loaded, before locking: ``q_ref`` (nq,) is its own reference posture."""
+
+    model: pin.Model
+    visual: Any
+    q_ref: NDArray[np.float64]
+    urdf_path: str | None
+    package_dirs: tuple[str, ...]
+
+
+def build_model(source: RobotSource) -> BuiltModel:
+    """Parse the URDF (or load the example-robot-data arm) named by ``source``."""
+    if source.kind == "example-robot-data":
+        return _load_erd(source.name)
+    assert source.urdf_path is not None
+    urdf = Path(source.urdf_path)
+    if source.kind == "file":
+        dirs = (str(urdf.parent), str(urdf.parent.parent))
+    else:
+        dirs = (str(MODELS_DIR),)
+    model, visual = _build_from_urdf(str(urdf), list(dirs))
+    return BuiltModel(model, visual, pin.neutral(model), str(urdf), dirs)
+
+
+def _build_from_urdf(path: str, package_dirs: list[str]) -> tuple[pin.Model, Any]:
+    try:
+        model = pin.buildModelFromUrdf(path)
+    except Exception as exc:  # pinocchio raises ValueError/RuntimeError with parser text
+        msg = " ".join(str(exc).split())
+        raise RobotLoadError(f"could not parse URDF '{path}': {msg}") from None
+    visual = None
+    try:
+        visual = pin.buildGeomFromUrdf(model, path, pin.GeometryType.VISUAL, package_dirs=package_dirs)
+    except Exception as exc:
+        msg = " ".join(str(exc).split())
+        warnings.warn(
+            f"loaded '{path}' without visuals: {msg}. The viewer will show no geometry.",
+            RuntimeWarning,
+            stacklevel=4,
+        )
+    return model, visual
+
+
+def _load_erd(name: str) -> BuiltModel:
+    try:
+        with warnings.catch_warnings():  # its hppfcl/pinocchio deprecation notices are not the user's concern
+            warnings.simplefilter("ignore", DeprecationWarning)
+            from example_robot_data import robots_loader
+    except ImportError:  # pragma: no cover - dependency is declared
+        raise RobotLoadError("example-robot-data is not installed; pip install example-robot-data") from None
+    if name not in robots_loader.ROBOTS:
+        arms = sorted(p.stem for p in CARDS_DIR.glob("*.json") if p.stem not in bundled_models())
+        raise RobotLoadError(
+            f"unknown robot '{name}': not a file, not a bundled model "
+            f"({', '.join(bundled_models())}) and not an example-robot-data name "
+            f"(arms include {', '.join(arms)})"
+        )
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            loader = robots_loader.loader(name)
+    except Exception as exc:
+        raise RobotLoadError(f"example-robot-data could not load '{name}': {exc}") from None
+    wrapper = loader.robot
+    pkg = (os.path.join(loader.model_path, "../.."),) if loader.model_path else ()
+    return BuiltModel(wrapper.model, wrapper.visual_model, np.array(wrapper.q0, dtype=float), loader.df_path, pkg)
+
+
+_FLOATING = ("FreeFlyer", "Planar")
+
+
+def reject_floating_base(model: pin.Model, src: str) -> None:
+    for j in range(1, model.njoints):
+        short = model.joints[j].shortname()
+        if any(k in short for k in _FLOATING):
+            raise UnsupportedJointError(
+                f"'{src}' has a floating base (joint '{model.names[j]}' is {short}); "
+                "synergy-pin needs a fixed-base arm: remove the floating root joint"
+            )
+
+
+def check_joint_types(model: pin.Model, src: str) -> None:
+    """Accept only revolute, continuous and prismatic joints (one coordinate each)."""
+    for j in range(1, model.njoints):
+        jm = model.joints[j]
+        if not ((jm.nq == 1 and jm.nv == 1) or is_continuous_joint(jm)):
+            raise UnsupportedJointError(
+                f"joint '{model.names[j]}' of '{src}' is {jm.shortname()} "
+                f"(nq={jm.nq}, nv={jm.nv}); only revolute, continuous and prismatic "
+                "joints are supported. Lock it with locked_joints=[...] or change the URDF"
+            )
+
+
+def lock_joints(built: BuiltModel, names: Sequence[str], src: str) -> BuiltModel:
+    """Freeze ``names`` at their reference value with ``pin.buildReducedModel``."""
+    model, visual, q_ref = built.model, built.visual, built.q_ref
+    ids = []
+    for n in names:
+        if not model.existJointName(n):
+            movable = [model.names[j] for j in range(1, model.njoints)]
+            raise RobotLoadError(
+                f"cannot lock joint '{n}': '{src}' has no such joint; joints are: {', '.join(movable)}"
+            )
+        ids.append(model.getJointId(n))
+    keep = [j for j in range(1, model.njoints) if j not in ids]
+    parts = [q_ref[model.joints[j].idx_q : model.joints[j].idx_q + model.joints[j].nq] for j in keep]
+    q_keep = np.concatenate(parts) if parts else np.zeros(0)
+    if visual is not None:
+        reduced, reduced_visual = pin.buildReducedModel(model, visual, ids, q_ref)
+    else:
+        reduced, reduced_visual = pin.buildReducedModel(model, ids, q_ref), None
+    return BuiltModel(reduced, reduced_visual, q_keep, built.urdf_path, built.package_dirs)
+
+
+def frame_index(model: pin.Model, name: str) -> int:
+    """Index of frame ``name``, preferring a body/operational frame when a fixed joint shares the name.
+
+    (``model.getFrameId`` raises on such duplicates and silently returns
+    ``nframes`` for unknown names.)
+    """
+    matches = [i for i, f in enumerate(model.frames) if f.name == name]
+    if not matches:
+        raise RobotLoadError(f"frame '{name}' is not in the model")
+    rank = {pin.FrameType.BODY: 0, pin.FrameType.OP_FRAME: 1, pin.FrameType.FIXED_JOINT: 2}
+    return min(matches, key=lambda i: rank.get(model.frames[i].type, 3))
+
+
+def choose_end_effector(model: pin.Model, requested: str | None, src: str) -> str:
+    """The requested frame (checked), else the last body or operational frame of the last joint."""
+    if requested is None:
+        last_joint = model.njoints - 1
+        for f in reversed(list(model.frames)):
+            if f.parentJoint == last_joint and f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME):
+                return str(f.name)
+        return str(model.frames[model.nframes - 1].name)
+    if requested not in [f.name for f in model.frames]:
+        bodies = [f.name for f in model.frames if f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME)]
+        raise RobotLoadError(f"end-effector frame '{requested}' is not in {src}; choose one of: " + ", ".join(bodies[-8:]))
+    return requested
+
+
+def joint_limits(model: pin.Model, chart: JointChart) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Position limits ``lower``, ``upper`` [rad | m] and ``effort`` [N·m | N], each (nv,).
+
+    A URDF revolute joint without ``<limit lower/upper>`` parses as [0, 0] and
+    is unbounded; continuous joints are unbounded. Effort is ``inf`` where the
+    URDF gives none (zero).
+    """
+    lo = np.full(chart.nv, -np.inf)
+    hi = np.full(chart.nv, np.inf)
+    lo[chart.lin_v] = np.asarray(model.lowerPositionLimit)[chart.lin_q]
+    hi[chart.lin_v] = np.asarray(model.upperPositionLimit)[chart.lin_q]
+    missing = lo >= hi
+    lo[missing] = -np.inf
+    hi[missing] = np.inf
+    effort = np.asarray(model.effortLimit, dtype=float).copy()
+    effort[~(np.isfinite(effort) & (effort > 0))] = np.inf
+    return lo, hi, effort
+
+
+def find_task_axes(
+    model: pin.Model, frame_id: int, chart: JointChart, lower: NDArray[np.float64], upper: NDArray[np.float64]
+) -> tuple[int, ...]:
+    """World axes (0=x, 1=y, 2=z) along which the frame moves, from 64 sampled postures.
+
+    Unbounded joints are sampled over a full turn, [-π, π]. The draw is fixed
+    (seed 0): the axes are a property of the body, not of a run.
+    """
+    rng = np.random.default_rng(0)
+    lo = np.where(np.isfinite(lower), lower, -np.pi)
+    hi = np.where(np.isfinite(upper), upper, np.pi)
+    qs = lo + (hi - lo) * rng.random((64, chart.nv))
+    data = model.createData()
+    p = np.empty((64, 3))
+    for i, q_pin in enumerate(chart.to_pinocchio(qs)):
+        pin.forwardKinematics(model, data, q_pin)
+        p[i] = pin.updateFramePlacement(model, data, frame_id).translation
+    spread = p.max(axis=0) - p.min(axis=0)
+    scale = max(float(spread.max()), 1e-12)
+    axes = tuple(int(i) for i in np.flatnonzero(spread > 1e-9 * scale))
+    return axes if len(axes) >= 2 else (0, 1, 2)

@@ -1,0 +1,32 @@
+"""The paper's reach solver: four typed steps over a typed batch.
+
+- :mod:`.kernels`: pure array kernels (constraint matrix, minimum-norm
+  interpolator, L2 projector, combinations);
+- :mod:`.batch`: :class:`ReachBatch`, M tasks resolved on one robot;
+- :mod:`.steps`: :func:`interpolate`, :func:`ideal_torques`, :func:`project`, :func:`verify`;
+- :mod:`.reach`: :class:`ReachSolver`, the steps with their factorisations cached;
+- :mod:`.solution`: :class:`Solution` (which can recompute its own errors) and :class:`Evaluation`.
+"""
+
+from __future__ import annotations
+
+from .batch import ReachBatch, group_goals
+from .reach import ReachResult, ReachSolver
+from .solution import Evaluation, Solution
+from .steps import ForwardCheck, Interpolation, Projection, ideal_torques, interpolate, project, verify
+
+__all__ = [
+    "ReachBatch",
+    "ReachSolver",
+    "ReachResult",
+    "Solution",
+    "Evaluation",
+    "Interpolation",
+    "Projection",
+    "ForwardCheck",
+    "interpolate",
+    "ideal_torques",
+    "project",
+    "verify",
+    "group_goals",
+]

@@ -1,0 +1,118 @@
+"""Solved reaches: one :class:`Solution` per task, and :class:`Evaluation` for errors only."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..kinematics import ee_positions, ee_velocities
+from ..robot import Robot
+from ..tasks import Task
+from ..trajectory import Trajectory, trapezoid_weights
+
+__all__ = ["Solution", "Evaluation"]
+
+
+@dataclass(frozen=True, eq=False)
+class Solution:
+    """One solved reach.
+
+    - ``task``: what was asked; ``q_target``: (nv,) [rad | m]; ``ee_target``: (3,) hand target [m];
+    - ``alpha``: (K,) kinematic combinators (over the responses Θ); ``beta``: (K,)
+      synergy combinators (over the synergies Φ). In JSON they are the paper's ``a`` and ``b``;
+    - ``torques``: (N+1, nv) [N·m] the synergy controller output Φβ;
+    - ``torques_ideal``: (N+1, nv) [N·m] ũ = D(Θα), the torque it approximates;
+    - ``trajectory``: the planned interpolant Θα (1 signal) with exact derivatives;
+    - ``forward``: the simulated response to Φβ (1 signal), ``None`` if not verified;
+    - ``err_interpolation`` [rad, rad/s], ``err_projection`` [N·m·s^½],
+      ``err_forward`` [rad, rad/s] and ``err_forward_ee`` [m, m/s], the errors
+      of the paper (the last two ``None`` when ``verify=False``);
+    - ``within_limits``: whether the plan stays inside the joint limits.
+
+    :meth:`residuals` recomputes every error from the arrays, so a solution can
+    be checked without trusting the solver that made it.
+    """
+
+    robot: Robot
+    task: Task | None
+    q0: NDArray[np.float64]
+    q_target: NDArray[np.float64]
+    ee_target: NDArray[np.float64]
+    alpha: NDArray[np.float64]
+    beta: NDArray[np.float64]
+    torques: NDArray[np.float64]
+    torques_ideal: NDArray[np.float64]
+    trajectory: Trajectory
+    forward: Trajectory | None
+    err_interpolation: float
+    err_projection: float
+    err_forward: float | None
+    err_forward_ee: float | None
+    within_limits: bool
+
+    @property
+    def n_synergies(self) -> int:
+        return int(self.beta.shape[0])
+
+    def errors(self) -> dict[str, float | None]:
+        return {
+            "err_interpolation": self.err_interpolation,
+            "err_projection": self.err_projection,
+            "err_forward": self.err_forward,
+            "err_forward_ee": self.err_forward_ee,
+        }
+
+    def residuals(self) -> dict[str, float | None]:
+        """The errors recomputed from the stored arrays (same keys and units as :meth:`errors`).
+
+        - interpolation: the plan against rest at ``q0`` at 0 and at ``q_target`` at T;
+        - projection: sqrt(∫‖ũ − Φβ‖² dt) by the trapezoidal rule;
+        - forward: the simulated end against the target, in joints and at the hand.
+        """
+        r = self.robot
+        plan = self.trajectory
+        parts = [r.difference(self.q_target, plan.q[0, -1]), plan.v[0, -1], plan.q[0, 0] - self.q0, plan.v[0, 0]]
+        err_i = float(np.linalg.norm(np.concatenate(parts)))
+        w = trapezoid_weights(plan.duration, plan.n_steps)
+        diff = self.torques_ideal - self.torques
+        err_p = float(np.sqrt(np.sum(w * np.sum(diff**2, axis=1))))
+        out: dict[str, float | None] = {"err_interpolation": err_i, "err_projection": err_p,
+                                        "err_forward": None, "err_forward_ee": None}
+        if self.forward is not None:
+            qT, vT = self.forward.q[0, -1], self.forward.v[0, -1]
+            out["err_forward"] = float(np.sqrt(np.sum(r.difference(qT, self.q_target) ** 2) + np.sum(vT**2)))
+            dp = ee_positions(r, qT) - ee_positions(r, self.q_target)
+            out["err_forward_ee"] = float(np.sqrt(np.sum(dp**2) + np.sum(ee_velocities(r, qT, vT) ** 2)))
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-friendly summary (errors, targets, combinators ``a`` and ``b``)."""
+        return {
+            "q_target": self.q_target.tolist(),
+            "ee_target": self.ee_target.tolist(),
+            **self.errors(),
+            "within_limits": self.within_limits,
+            "n_synergies": self.n_synergies,
+            "a": self.alpha.tolist(),
+            "b": self.beta.tolist(),
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class Evaluation:
+    """Errors only, for many reaches: each (M,); the forward errors ``None`` unless verified."""
+
+    err_interpolation: NDArray[np.float64]
+    err_projection: NDArray[np.float64]
+    err_forward: NDArray[np.float64] | None = None
+    err_forward_ee: NDArray[np.float64] | None = None
+
+    def as_dict(self) -> dict[str, NDArray[np.float64]]:
+        """The errors that were computed, keyed by name."""
+        out = {"err_interpolation": self.err_interpolation, "err_projection": self.err_projection}
+        if self.err_forward is not None and self.err_forward_ee is not None:
+            out.update(err_forward=self.err_forward, err_forward_ee=self.err_forward_ee)
+        return out

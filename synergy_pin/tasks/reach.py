@@ -1,0 +1,73 @@
+"""Point-to-point reaches: to a joint posture or to a hand position, at rest at both ends."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..exceptions import JointLimitError
+from ..kinematics import ee_positions, inverse_kinematics, task_target
+from ..robot import Robot
+from ..validation import as_float_array
+from .base import Goal, Task
+from .conditions import Row
+
+__all__ = ["JointReach", "HandReach", "REACH_ROWS", "check_joint_target"]
+
+#: At the target posture, at rest, at T.
+REACH_ROWS: tuple[Row, ...] = ((-1, "q"), (-1, "v"))
+
+
+def check_joint_target(robot: Robot, q_target: NDArray[np.float64], index: int | None = None) -> None:
+    """Raise :class:`JointLimitError` naming the joint when ``q_target`` (nv,) is outside the limits."""
+    hit = robot.joint_limits.first_violation(q_target)
+    if hit is None:
+        return
+    _, j = hit
+    which = "joint target" if index is None else f"joint target {index}"
+    raise JointLimitError(
+        f"{which} puts joint '{robot.joint_names[j]}' at {q_target[j]:.6g}, outside its limits "
+        f"[{robot.lower[j]:.6g}, {robot.upper[j]:.6g}]; choose a target inside the joint limits",
+        joint=robot.joint_names[j], value=float(q_target[j]), lower=float(robot.lower[j]), upper=float(robot.upper[j]),
+    )
+
+
+def _reach_goal(task: Task, robot: Robot, q_target: NDArray[np.float64], ee: NDArray[np.float64] | None = None) -> Goal:
+    values = np.stack([q_target, np.zeros(robot.nv)])
+    return Goal(task, REACH_ROWS, values, q_target, ee_positions(robot, q_target) if ee is None else ee)
+
+
+@dataclass(frozen=True, eq=False)
+class JointReach(Task):
+    """Reach the joint posture ``q_target`` (nv,) [rad | m] at T, at rest.
+
+    A continuous joint moves the short way round to its target angle.
+    """
+
+    q_target: ArrayLike
+
+    def resolve(self, robot: Robot, q0: NDArray[np.float64]) -> Goal:
+        qt = as_float_array("q_target", self.q_target, (robot.nv,), hint=f"{robot.nv} joint values per target")
+        check_joint_target(robot, qt)
+        return _reach_goal(self, robot, qt)
+
+
+@dataclass(frozen=True, eq=False)
+class HandReach(Task):
+    """Bring the end effector to ``p_target`` [m] at T, at rest.
+
+    ``p_target``: (3,) world point, or the arm's task coordinates for a planar
+    arm (e.g. ``(x, y)``). The target is turned into a joint posture by damped
+    least-squares inverse kinematics from ``q0``
+    (:func:`~synergy_pin.kinematics.inverse_kinematics`); the posture must lie
+    within the joint limits.
+    """
+
+    p_target: ArrayLike
+
+    def resolve(self, robot: Robot, q0: NDArray[np.float64]) -> Goal:
+        p = task_target(robot, self.p_target)
+        qt = inverse_kinematics(robot, p, q_init=q0)
+        return _reach_goal(self, robot, qt)
