@@ -3,7 +3,7 @@
 Each function here does one thing the plain way: one signal and one sample
 at a time, Pinocchio's single-sample algorithms, ``numpy.linalg.lstsq``,
 central finite differences. The tests hold the batched fast paths against
-them; ``scripts/benchmark.py`` times the naive RK4 against ``simulate``.
+them; ``scripts/benchmark.py`` times the naive RK4 against ``simulate`` and MuJoCo.
 Nothing here is imported by the package.
 """
 
@@ -54,12 +54,16 @@ def naive_rk4(
     *,
     midpoint: Callable[[NDArray[np.float64], int], NDArray[np.float64]] = cubic_midpoint,
     v0: NDArray[np.float64] | None = None,
+    hold: bool = False,
 ) -> NDArray[np.float64]:
     """Joint trajectories (K, N+1, nv): one signal at a time, plain RK4 around ``pin.aba``.
 
     ``torques``: (K, N+1, nv) [N·m]; the midpoint stages use ``midpoint(u_k, n)``
-    (default: the cubic through the 4 nearest samples, as :func:`synergy_pin.simulate`);
+    (default: the cubic through the 4 nearest samples, as :func:`synergy_pin.simulate`),
+    called for n = 0, 1, ..., N-1 in order for each signal;
     URDF damping enters as ``u - damping * v``, as in :mod:`synergy_pin.dynamics`.
+    ``hold=True`` holds sample n over the whole step instead (a zero-order hold,
+    like MuJoCo's ``ctrl``; ``midpoint`` is then not called).
     """
     model, data = robot.model, robot.model.createData()
     K, n1, nv = torques.shape
@@ -74,7 +78,8 @@ def naive_rk4(
         q, v = start.copy(), (np.zeros(nv) if v0 is None else np.array(v0[k], dtype=float))
         out[k, 0] = q
         for n in range(n1 - 1):
-            u0, u1, um = torques[k, n], torques[k, n + 1], midpoint(torques[k], n)
+            u0 = torques[k, n]
+            u1, um = (u0, u0) if hold else (torques[k, n + 1], midpoint(torques[k], n))
             a1 = f(q, v, u0)
             q2, v2 = q + h / 2 * v, v + h / 2 * a1
             a2 = f(q2, v2, um)
