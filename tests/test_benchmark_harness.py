@@ -1,0 +1,158 @@
+"""The scripts' timing harness on trivial functions, and ``scripts/benchmark.py --quick`` end to end.
+
+No assertion here is about how fast anything runs: the harness is checked
+for what it returns and in which order it times, the benchmark for running,
+printing every figure and its agreement checks (fast path against the slow
+reference, MuJoCo against the same zero-order hold).
+"""
+
+from __future__ import annotations
+
+import ast
+import functools
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
+if str(SCRIPTS) not in sys.path:
+    sys.path.insert(0, str(SCRIPTS))
+
+import timing  # noqa: E402
+from timing import MAX_NUMBER, CpuMeter, Timed, Timing, time_block  # noqa: E402
+
+FIGURES = {
+    "explore_throughput", "explore_vs_naive", "explore_vs_mujoco", "minimum_jerk", "reach_kernel_minjerk",
+    "reach_kernel_random", "reach_solve", "reach_solve_verify", "evaluate_per_target", "batch_vs_loop",
+    "develop", "grid_map", "forward_map", "subset_study",
+}
+
+
+def quiet(repeats: int, *, budget: float = 0.002, min_rounds: int = 2) -> Timing:
+    """A harness that neither pauses between blocks nor prints."""
+    return Timing(repeats, budget, min_rounds=min_rounds, park=0.0, log=None)
+
+
+class FakeClock:
+    """Stands in for the ``time`` module inside :mod:`timing`: time moves only when told to."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def perf_counter(self) -> float:
+        return self.now
+
+    def sleep(self, seconds: float) -> None:
+        self.now += seconds
+
+
+@pytest.fixture()
+def clock(monkeypatch: pytest.MonkeyPatch) -> FakeClock:
+    fake = FakeClock()
+    monkeypatch.setattr(timing, "time", fake)
+    return fake
+
+
+def test_harness_divides_by_calls_keeps_the_minimum_and_calibrates(clock: FakeClock) -> None:
+    assert time_block(lambda: clock.sleep(0.5), 4) == pytest.approx(0.5)
+    costs = iter([1.0, 5.0, 3.0, 4.0])  # warm-up, then three repeats
+    items = {"varying": Timed(lambda: clock.sleep(next(costs))), "short": Timed(lambda: clock.sleep(1e-3), 0)}
+    best = quiet(3, budget=0.01).run("fake", items)
+    assert best["varying"] == pytest.approx(3.0)
+    assert items["short"].number == 10  # budget / warm-up time
+    assert best["short"] == pytest.approx(1e-3)
+
+
+def test_time_block_is_seconds_per_call() -> None:
+    calls = []
+    t = time_block(lambda: calls.append(1), 7)
+    assert len(calls) == 7
+    assert 0.0 < t < 1.0 and math.isfinite(t)
+    # time.sleep never returns early, so a block of sleeps cannot come out shorter than them.
+    assert time_block(lambda: time.sleep(1e-3), 3) >= 1e-3
+
+
+def test_timing_returns_a_minimum_per_item_and_calibrates_short_calls() -> None:
+    items = {"noop": Timed(lambda: None, 0), "sleep": Timed(lambda: time.sleep(1e-3))}
+    best = quiet(3).run("trivial", items)
+    assert set(best) == {"noop", "sleep"}
+    assert all(math.isfinite(v) and v > 0 for v in best.values())
+    assert best["sleep"] >= 1e-3
+    assert 1 < items["noop"].number <= MAX_NUMBER  # calibrated to the budget
+    assert items["sleep"].number == 1  # explicit counts are kept
+
+
+def test_timing_interleaves_and_rotates_the_items() -> None:
+    order: list[str] = []
+    items = {k: Timed(functools.partial(order.append, k)) for k in "abc"}
+    quiet(4).run("order", items)
+    assert "".join(order) == "abc" + "abc" + "bca" + "cab" + "abc"  # warm-ups, then repeats rotated
+
+
+def test_timing_stops_at_the_cap_but_keeps_the_minimum_rounds() -> None:
+    calls: list[int] = []
+    timing = quiet(6, min_rounds=2)
+    best = timing.run("capped", {"x": Timed(lambda: calls.append(1))}, cap=0.0)
+    assert timing.short == {"capped": 2}
+    assert len(calls) == 1 + 2  # warm-up and two repeats
+    assert math.isfinite(best["x"])
+
+
+def test_timing_rejects_nonsense() -> None:
+    with pytest.raises(ValueError, match="repeats"):
+        Timing(0, 0.1)
+    with pytest.raises(ValueError, match="nothing to time"):
+        quiet(1).run("empty", {})
+
+
+def test_cpu_meter_reports_a_nonnegative_load_or_none() -> None:
+    others = CpuMeter().others()
+    assert others is None or (others >= 0.0 and math.isfinite(others))
+
+
+def test_benchmark_uses_no_private_name_of_the_package() -> None:
+    tree = ast.parse((SCRIPTS / "benchmark.py").read_text())
+    imports = [
+        n for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and (n.module or "").startswith("synergy_pin")
+    ]
+    private = [a.name for node in imports for a in node.names if a.name.startswith("_")]
+    private += [
+        node.attr for node in ast.walk(tree)
+        if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__")
+    ]
+    assert private == []
+
+
+def test_benchmark_quick_runs_and_prints_every_figure(tmp_path: Path) -> None:
+    out = tmp_path / "bench.json"
+    env = {**os.environ, "SYNERGY_PIN_THREADS": "1"}
+    proc = subprocess.run(
+        [sys.executable, str(SCRIPTS / "benchmark.py"), "--quick", "--threads", "1", "--json", str(out)],
+        capture_output=True, text=True, env=env, timeout=120, check=False,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    doc = json.loads(out.read_text())
+    assert doc["settings"]["quick"] is True
+    figs = doc["figures"]
+    assert set(figs) == FIGURES
+    for key, f in figs.items():
+        assert f["label"] in proc.stdout, key
+        if f["value"] is None:  # only MuJoCo may be missing
+            assert key == "explore_vs_mujoco" and f["status"] == "SKIP"
+        else:
+            assert math.isfinite(f["value"]) and f["value"] > 0, key
+        assert f["status"] in (None, "SKIP")  # --quick checks no target
+    checks = doc["checks"]
+    assert checks["naive_vs_simulate_max_abs_final_q_rad"] < 1e-9
+    assert checks["evaluate_vs_solve_max_abs_err_projection"] < 1e-9
+    assert checks["reach_kernel_vs_solve_abs_err_projection"] < 1e-12
+    assert checks["subsets_batched_vs_loop_max_rel"] < 1e-9
+    if figs["explore_vs_mujoco"]["value"] is not None:
+        assert checks["mujoco_vs_python_rk4_zoh_max_abs_final_q_rad"] < 1e-9
+        assert checks["mujoco_vs_pin_mass_matrix_max_abs"] < 1e-9
