@@ -428,7 +428,7 @@ def bench_exploration(robot: Robot, sz: Sizes, args: argparse.Namespace, timing:
     say(f"    inside simulate: {4 * N + 1} abaInParallel calls x {fmt_time(t_aba)} = {fmt_time(t_aba_all)}"
         f" ({share:.0%}; {t_aba * aba_threads / K * 1e6:.2f} µs per evaluation per thread, {aba_threads} thread(s)),"
         f" the rest {fmt_time(max(t_ours - t_aba_all, 0.0))}"
-        f" is the loop around them (matmuls, Python);")
+        f" is the loop around them (matmuls, Python) and, on a busy machine, threads waiting for a core;")
     say(f"      with no such overhead simulate would be {t_naive / t_aba_all:.1f}x the naive loop")
     rep.checks["simulate_share_in_aba"] = share
     rep.add(Figure("explore_throughput", f"exploration throughput (simulate, {K} x {N})", rate, "signal-steps/s",
