@@ -21,6 +21,7 @@ import pytest
 
 import synergy_pin as sp
 from synergy_pin import signals, viewer
+from synergy_pin.viewer import api, collada, scene, server
 from synergy_pin.exceptions import InvalidInputError
 from synergy_pin.kinematics import ee_positions
 from synergy_pin import Solution, SynergySet
@@ -242,7 +243,7 @@ def test_headless_chromium_renders_the_arm(planar_html, tmp_path):
     assert 800 < blue < 0.2 * img.shape[0] * img.shape[1], f"upper arm (blue) not visible: {blue} pixels"
     assert orange > 800, f"forearm (orange) not visible: {orange} pixels"
     # A target ball or a hand path in a reach colour (red, green or purple).
-    marks = sum(colour_pixels(img, viewer._PALETTE[k]) for k in range(N_REACHES))
+    marks = sum(colour_pixels(img, scene.PALETTE[k]) for k in range(N_REACHES))
     assert marks > 50, f"no target or hand path visible: {marks} pixels"
 
 
@@ -264,13 +265,13 @@ def test_example_robot_data_meshes_load_and_render(tmp_path):
     # shoulder.dae holds two meshes, one with three materials: meshcat 0.3.2's
     # browser code would drop that one, so the replay sends one document per mesh.
     shoulder = ur5.visual_model.geometryObjects[ur5.visual_model.getGeometryId("shoulder_link_0")]
-    parts = viewer._collada_parts(shoulder.meshPath)
+    parts = collada.split_collada(shoulder.meshPath)
     assert parts is not None and len(parts) == 2
     for part in parts:
         assert part.text.count("<instance_geometry") == 1
         assert part.text.count("<geometry ") == 1
     base = ur5.visual_model.geometryObjects[ur5.visual_model.getGeometryId("base_link_0")]
-    assert viewer._collada_parts(base.meshPath) is None  # drawn fine as it is
+    assert collada.split_collada(base.meshPath) is None  # drawn fine as it is
 
     sol = reach_of(ur5, np.array([0.3, -0.4, 0.5, 0.0, 0.3, 0.0]))
     out = Path(viewer.replay(ur5, sol, tmp_path / "ur5.html"))
@@ -330,8 +331,8 @@ def no_expensive_work(monkeypatch):
     def boom(*args, **kwargs):
         raise AssertionError("replay did expensive work before validating html_path")
 
-    monkeypatch.setattr(viewer, "_plan", boom)
-    monkeypatch.setattr(viewer, "_start_server", boom)
+    monkeypatch.setattr(api, "make_plan", boom)
+    monkeypatch.setattr(server, "start_server", boom)
 
 
 @pytest.mark.parametrize("case", ["missing-folder", "is-a-folder", "trailing-slash"])
@@ -374,7 +375,7 @@ def test_failure_mid_way_leaves_no_file(planar, solutions, tmp_path, monkeypatch
     def broken(*args, **kwargs):
         raise RuntimeError("scene failed")
 
-    monkeypatch.setattr(viewer, "_build_scene", broken)
+    monkeypatch.setattr(api, "build_scene", broken)
     with pytest.raises(RuntimeError, match="scene failed"):
         viewer.replay(planar, solutions, tmp_path / "replay.html")
     assert list(tmp_path.iterdir()) == []
