@@ -7,9 +7,13 @@ status 2, without a traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import signal
 import sys
-from typing import Any, Callable, Sequence
+import threading
+import warnings
+from typing import Any, Callable, Iterator, Sequence
 
 
 from . import __version__, progress
@@ -187,16 +191,45 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     return 0
 
 
+@contextlib.contextmanager
+def _sigterm_exits() -> Iterator[None]:
+    """While inside, SIGTERM raises SystemExit(143), so ``finally`` blocks (stopping the server) run.
+
+    Python's default for SIGTERM is to die on the spot, running neither
+    ``finally`` blocks nor ``atexit`` hooks.
+    """
+    if threading.current_thread() is not threading.main_thread():  # signal handlers live in the main thread
+        yield
+        return
+
+    def terminate(signum: int, frame: Any) -> None:
+        raise SystemExit(128 + signum)
+
+    previous = signal.signal(signal.SIGTERM, terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def _cmd_replay(args: argparse.Namespace) -> int:
+    with _sigterm_exits():
+        return _replay(args)
+
+
+def _replay(args: argparse.Namespace) -> int:
     import time
 
     from . import viewer
+    from .viewer.server import check_host
 
     _targets(args)
     if args.html:
         from .fileio import check_writable
 
         check_writable(args.html)
+    else:
+        check_host(args.host)  # before the solving, which takes a while
     syn, sols = _solve_requested(args)
     for s in sols:
         f = "not simulated" if s.err_forward_ee is None else f"err_F at the hand {s.err_forward_ee:.2e} m"
@@ -205,7 +238,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         path = viewer.replay(syn.robot, sols, args.html, fps=args.fps, open_browser=args.open)
         print(f"wrote {path} ({len(sols)} reach{'es' if len(sols) > 1 else ''}; open it in a browser, no server needed)")
         return 0
-    url = viewer.replay(syn.robot, sols, None, fps=args.fps, open_browser=args.open)
+    url = viewer.replay(syn.robot, sols, None, fps=args.fps, open_browser=args.open, host=args.host)
     print(f"open {url} in a browser to watch {len(sols)} reach{'es' if len(sols) > 1 else ''}; Ctrl-C stops the server",
           flush=True)
     try:
@@ -322,13 +355,18 @@ def build_parser() -> argparse.ArgumentParser:
         "replay",
         help="watch solved reaches in the browser (live meshcat server, or a standalone HTML file)",
         description="Solve reaches with a saved synergy set and replay them in meshcat: the arm, the target "
-        "and the hand path, one reach after another. Without --html a viewer server starts on 127.0.0.1 and "
-        "its URL is printed; with --html a self-contained file is written that opens offline.",
+        "and the hand path, one reach after another. Without --html a viewer server starts on 127.0.0.1 "
+        "(see --host) and its URL is printed; it stops on Ctrl-C, SIGTERM or after --serve-for. With --html a "
+        "self-contained file is written that opens offline.",
     )
     _add_reaches(rp, "show the planned trajectory instead of simulating the synergy controller")
     rp.add_argument("--html", metavar="FILE.html", help="write a standalone offline replay here instead of starting a server")
     rp.add_argument("--fps", type=float, default=30.0, help="animation frames per second of simulated time (default: 30)")
     rp.add_argument("--open", action="store_true", help="also open the replay in the system's web browser")
+    rp.add_argument("--host", default="127.0.0.1", metavar="HOST",
+                    help="network interface the live viewer listens on (default: 127.0.0.1, this machine only). "
+                    "Another host, such as 0.0.0.0 for every interface, lets anyone who can reach this machine "
+                    "watch (a warning says so); not used with --html")
     rp.add_argument("--serve-for", type=float, metavar="SECONDS", help="stop the live server after SECONDS (default: run until Ctrl-C)")
     _add_common(rp, seed=False)
     rp.set_defaults(handler=_cmd_replay)
@@ -368,6 +406,13 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                  file: Any = None, line: str | None = None) -> None:
+    """Warnings as one line on stderr, like errors (no source file, line or code)."""
+    text = " ".join(str(message).split())
+    print(f"synergy-pin: warning: {text}", file=sys.stderr if file is None else file, flush=True)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -376,15 +421,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "adapt" and not args.robot:
         parser.error("adapt needs --robot (the new body)")
     handler: Handler = args.handler
-    try:
-        return handler(args)
-    except SynergyPinError as exc:
-        msg = " ".join(str(exc).split())
-        print(f"synergy-pin: error: {msg}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("synergy-pin: interrupted", file=sys.stderr)
-        return 130
+    with warnings.catch_warnings():  # restores Python's warning display when main() returns
+        warnings.showwarning = _show_warning
+        try:
+            return handler(args)
+        except SynergyPinError as exc:
+            msg = " ".join(str(exc).split())
+            print(f"synergy-pin: error: {msg}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            print("synergy-pin: interrupted", file=sys.stderr)
+            return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import ipaddress
+import os
+import socket
+import time
+
 import numpy as np
 
 import synergy_pin as sp
@@ -21,3 +26,102 @@ def smooth_trajectory(robot: sp.Robot, K: int, N: int, T: float, seed: int, amp:
     v = np.sum(c[:, :, None, :] * w[:, :, None, :] * np.cos(arg), axis=1)
     a = -np.sum(c[:, :, None, :] * w[:, :, None, :] ** 2 * np.sin(arg), axis=1)
     return t, q, v, a
+
+
+# ------------------------------------------------- processes and sockets (Linux /proc)
+def has_proc_net() -> bool:
+    """Whether this system exposes processes and TCP sockets under /proc (Linux)."""
+    return os.path.isfile("/proc/net/tcp") and os.path.isdir(f"/proc/{os.getpid()}/fd")
+
+
+def _decode_address(hexaddr: str) -> str:
+    """/proc/net/tcp{,6} addresses are 32-bit words in host (little-endian) order."""
+    raw = bytes.fromhex(hexaddr)
+    words = b"".join(raw[i:i + 4][::-1] for i in range(0, len(raw), 4))
+    return socket.inet_ntop(socket.AF_INET if len(raw) == 4 else socket.AF_INET6, words)
+
+
+def _listening(inodes: set[str] | None = None) -> list[tuple[str, int]]:
+    out = []
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        if not os.path.isfile(table):
+            continue
+        with open(table) as f:
+            next(f)
+            for row in f:
+                cols = row.split()
+                if cols[3] != "0A":  # TCP_LISTEN
+                    continue
+                if inodes is not None and cols[9] not in inodes:
+                    continue
+                addr, port = cols[1].split(":")
+                out.append((_decode_address(addr), int(port, 16)))
+    return out
+
+
+def listening_ports() -> set[int]:
+    """Every TCP port something on this machine (network namespace) listens on."""
+    return {port for _, port in _listening()}
+
+
+def listening_sockets(pid: int) -> list[tuple[str, int]]:
+    """(address, port) of the TCP sockets process ``pid`` listens on."""
+    inodes = set()
+    for fd in os.listdir(f"/proc/{pid}/fd"):
+        try:
+            target = os.readlink(f"/proc/{pid}/fd/{fd}")
+        except OSError:
+            continue
+        if target.startswith("socket:["):
+            inodes.add(target[len("socket:["):-1])
+    return _listening(inodes)
+
+
+def _stat(pid: int) -> tuple[str, int] | None:
+    """(state, parent pid) of a process, None if it does not exist."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            text = f.read()
+    except OSError:
+        return None
+    fields = text[text.rindex(")") + 2:].split()  # the command name may hold spaces and parentheses
+    return fields[0], int(fields[1])
+
+
+def children(pid: int) -> set[int]:
+    """Live (not zombie) child processes of ``pid``."""
+    out = set()
+    for name in os.listdir("/proc"):
+        if name.isdigit():
+            st = _stat(int(name))
+            if st is not None and st[1] == pid and st[0] != "Z":
+                out.add(int(name))
+    return out
+
+
+def gone(pid: int, within: float = 0.0) -> bool:
+    """Whether process ``pid`` has exited (or is a zombie) now or within ``within`` seconds."""
+    deadline = time.monotonic() + within
+    while True:
+        st = _stat(pid)
+        if st is None or st[0] == "Z":
+            return True
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(0.05)
+
+
+def outward_address() -> str | None:
+    """A non-loopback IPv4 address of this machine, if it has one."""
+    candidates = []
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.connect(("192.0.2.1", 9))  # UDP: picks the route, sends nothing
+            candidates.append(s.getsockname()[0])
+        except OSError:
+            pass
+    try:
+        candidates.append(socket.gethostbyname(socket.gethostname()))
+    except OSError:
+        pass
+    return next((a for a in candidates if not ipaddress.ip_address(a).is_loopback), None)

@@ -3,14 +3,19 @@
 from __future__ import annotations
 
 import json
+import re
+import signal
 import subprocess
 import sys
 from pathlib import Path
 
+import helpers
 import numpy as np
 import pytest
 
 from synergy_pin.robot import MODELS_DIR
+
+needs_proc = pytest.mark.skipif(not helpers.has_proc_net(), reason="reads processes and sockets from Linux's /proc")
 
 URDF = str(MODELS_DIR / "planar_arm_2dof.urdf")
 SMALL = ["--n-explore", "30", "--grid", "64", "--steps", "300", "--quiet"]
@@ -153,3 +158,62 @@ def test_replay_live_prints_the_url(synthesized: Path) -> None:
     proc = run("replay", "--synergies", str(synthesized), "--target", "0.05", "0.5", "--serve-for", "0.5", "--quiet")
     assert proc.returncode == 0, proc.stderr
     assert "http://127.0.0.1:" in proc.stdout
+    assert proc.stderr == ""
+
+
+def test_replay_on_another_host_warns_on_stderr(synthesized: Path) -> None:
+    proc = run("replay", "--synergies", str(synthesized), "--target", "0.05", "0.5", "--serve-for", "0.5", "--quiet",
+               "--host", "0.0.0.0")
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("synergy-pin: warning:"), proc.stderr
+    assert "reachable from the network" in lines[0] and "'0.0.0.0'" in lines[0]
+
+
+def test_replay_bad_host(synthesized: Path) -> None:
+    assert_one_line_error(
+        run("replay", "--synergies", str(synthesized), "--target", "0.05", "0.5", "--host", "no-such-host.invalid"),
+        "cannot serve the replay on host 'no-such-host.invalid'",
+    )
+
+
+def start_live_replay(synthesized: Path) -> tuple[subprocess.Popen[str], int, int]:
+    """``synergy-pin replay`` serving until stopped; returns it, its server's pid and the viewer's port."""
+    cli = subprocess.Popen([sys.executable, "-m", "synergy_pin", "replay", "--synergies", str(synthesized),
+                            "--target", "0.05", "0.5", "--quiet"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert cli.stdout is not None
+    port = None
+    for line in cli.stdout:  # until it says where to look
+        found = re.search(r"open http://127\.0\.0\.1:(\d+)/", line)
+        if found:
+            port = int(found.group(1))
+            break
+    if port is None:
+        cli.wait()
+        pytest.fail(f"replay did not start (exit {cli.returncode}): {cli.stderr.read() if cli.stderr else ''}")
+    servers = helpers.children(cli.pid)
+    assert len(servers) == 1, f"expected one meshcat server process, found {servers}"
+    server = servers.pop()
+    assert port in {p for _, p in helpers.listening_sockets(server)}
+    return cli, server, port
+
+
+@needs_proc
+def test_replay_sigterm_stops_the_server(synthesized: Path) -> None:
+    cli, server, port = start_live_replay(synthesized)
+    cli.send_signal(signal.SIGTERM)
+    _, err = cli.communicate(timeout=60)
+    assert cli.returncode == 128 + signal.SIGTERM, err  # exited through its handler, not killed by the signal
+    assert "Traceback" not in err
+    assert helpers.gone(server), "the meshcat server outlived 'synergy-pin replay'"
+    assert port not in helpers.listening_ports()
+
+
+@needs_proc
+def test_replay_killed_outright_leaves_no_server(synthesized: Path) -> None:
+    cli, server, port = start_live_replay(synthesized)
+    cli.kill()  # SIGKILL: no handler, no finally, no atexit
+    cli.communicate(timeout=60)
+    assert helpers.gone(server, within=5.0), "the orphaned meshcat server did not exit"
+    assert port not in helpers.listening_ports()

@@ -12,6 +12,8 @@ import shutil
 import signal
 import subprocess
 import tempfile
+import socket
+import urllib.parse
 import urllib.request
 from pathlib import Path
 
@@ -19,6 +21,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+import helpers
 import synergy_pin as sp
 from synergy_pin import signals, viewer
 from synergy_pin.viewer import api, collada, scene, server
@@ -310,18 +313,73 @@ def test_robot_without_visuals_gets_a_skeleton(solutions, tmp_path):
     assert colour_pixels(img, ARM_ORANGE) > 100, "skeleton hand not visible"
 
 
-def test_live_mode_serves_on_loopback(planar, solutions, capsys):
-    url = viewer.replay(planar, solutions[:1])
+def start_live(robot: sp.Robot, sols: list, **kwargs) -> tuple[str, int]:
+    """Start a live replay; return its URL and the pid of the server process it started."""
+    before = helpers.children(os.getpid())
+    url = viewer.replay(robot, sols, **kwargs)
+    started = helpers.children(os.getpid()) - before
+    assert len(started) == 1, f"expected one server process, found {started}"
+    return url, started.pop()
+
+
+def port_of(url: str) -> int:
+    port = urllib.parse.urlsplit(url).port
+    assert port is not None
+    return port
+
+
+needs_proc = pytest.mark.skipif(not helpers.has_proc_net(), reason="reads processes and sockets from Linux's /proc")
+
+
+@needs_proc
+def test_live_mode_serves_on_loopback_only(planar, solutions, capsys):
+    url, pid = start_live(planar, solutions[:1])
+    port = port_of(url)
     try:
         assert url.startswith("http://127.0.0.1:")
         assert url in capsys.readouterr().out
         with urllib.request.urlopen(url, timeout=10) as resp:
             assert resp.status == 200
             assert b"<html" in resp.read().lower()
+        # The viewer (HTTP/WebSocket) and meshcat's command socket (ZMQ): loopback only.
+        sockets = helpers.listening_sockets(pid)
+        assert port in {p for _, p in sockets}
+        assert len(sockets) == 2, sockets
+        assert {a for a, _ in sockets} == {"127.0.0.1"}, f"the server listens beyond loopback: {sockets}"
+        outward = helpers.outward_address()
+        if outward is not None:  # this machine's network address must not answer
+            with pytest.raises(OSError):
+                socket.create_connection((outward, port), timeout=3).close()
     finally:
         stopped = viewer.close(url)
     assert stopped == 1
     assert viewer.close(url) == 0
+    assert helpers.gone(pid), "close() left the server process running"
+    assert port not in helpers.listening_ports()
+
+
+@needs_proc
+def test_live_mode_on_another_host_warns(planar, solutions):
+    with pytest.warns(RuntimeWarning, match="reachable from the network"):
+        url, pid = start_live(planar, solutions[:1], host="0.0.0.0")
+    try:
+        sockets = dict((p, a) for a, p in helpers.listening_sockets(pid))
+        assert sockets.pop(port_of(url)) == "0.0.0.0"  # the viewer, on every interface as asked
+        assert set(sockets.values()) == {"127.0.0.1"}  # meshcat's command socket stays on loopback
+        with urllib.request.urlopen(url, timeout=10) as resp:
+            assert resp.status == 200
+    finally:
+        viewer.close(url)
+    assert helpers.gone(pid)
+
+
+@pytest.mark.parametrize("host", ["", "no-such-host.invalid", "192.0.2.254"])
+def test_bad_host_is_rejected(planar, solutions, host):
+    before = helpers.children(os.getpid()) if helpers.has_proc_net() else set()
+    with pytest.raises(InvalidInputError, match="cannot serve the replay|host must be"):
+        viewer.replay(planar, solutions[:1], host=host)
+    if helpers.has_proc_net():
+        assert helpers.children(os.getpid()) <= before, "a failed start left a server process"
 
 
 @pytest.fixture

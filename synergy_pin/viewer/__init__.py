@@ -8,9 +8,10 @@ reach drawn as a line from the moment it starts.
 
 Two outputs:
 
-- live (``html_path=None``): a meshcat server on the loopback interface; the
-  URL is printed and returned, and the animation plays when a browser opens
-  it. The server runs until :func:`close` (or the end of the Python process);
+- live (``html_path=None``): a meshcat server on the loopback interface
+  (127.0.0.1 only, unless ``host=`` says otherwise); the URL is printed and
+  returned, and the animation plays when a browser opens it. The server runs
+  until :func:`close` or the end of the Python process, however it ends;
 - HTML (``html_path`` given): a single self-contained file (the meshcat
   viewer's JavaScript plus the scene and the animation, base64-packed) that
   works offline, written atomically. meshcat assembles that file in its
@@ -23,7 +24,8 @@ Modules, one concept each:
 - :mod:`~synergy_pin.viewer.scene`: the scene, the animation, framing and camera;
 - :mod:`~synergy_pin.viewer.bodies`: the robot's visual geometry or skeleton;
 - :mod:`~synergy_pin.viewer.collada`: the meshcat 0.3.2 Collada workaround;
-- :mod:`~synergy_pin.viewer.server`: starting/stopping meshcat servers, the live ones.
+- :mod:`~synergy_pin.viewer.server`: starting/stopping meshcat servers, the live ones;
+- ``_bridge.py``: the server process itself (meshcat's bridge bound to the chosen interface).
 """
 
 from __future__ import annotations

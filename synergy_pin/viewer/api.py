@@ -6,6 +6,7 @@ Validation happens here, at the boundary, before any planning or server work.
 from __future__ import annotations
 
 import os
+import warnings
 import webbrowser
 from pathlib import Path
 from typing import Any, Sequence
@@ -33,6 +34,7 @@ def replay(
     *,
     fps: float = 30,
     open_browser: bool = False,
+    host: str = server.LOOPBACK,
 ) -> str:
     """Replay solved reaches in a browser; return the viewer URL or the HTML file path.
 
@@ -46,8 +48,8 @@ def replay(
         Each shows ``sol.forward`` (the simulated, executed reach) when it was
         verified, else the planned ``sol.trajectory``.
     html_path:
-        ``None`` starts a live meshcat server on 127.0.0.1, prints its URL and
-        returns it. A path writes one standalone HTML file there (atomically)
+        ``None`` starts a live meshcat server (on 127.0.0.1, see ``host``),
+        prints its URL and returns it. A path writes one standalone HTML file there (atomically)
         and returns the absolute path; an unwritable path raises
         :class:`~synergy_pin.exceptions.InvalidInputError` before any work.
     fps:
@@ -55,6 +57,13 @@ def replay(
         samples are interpolated to this rate.
     open_browser:
         also open the result in the system's web browser.
+    host:
+        the interface the live viewer listens on: 127.0.0.1 (the default)
+        keeps it to this machine. Any other host (``"0.0.0.0"``, a LAN
+        address) makes the viewer reachable from the network and warns with a
+        :class:`RuntimeWarning`. meshcat's command socket stays on 127.0.0.1
+        whatever the host. With ``html_path`` the host is not used (the server
+        that assembles the file listens on 127.0.0.1 only).
     """
     sols = _check_solutions(robot, solutions)
     try:
@@ -67,16 +76,24 @@ def replay(
         )
 
     if html_path is None:
+        host = server.check_host(host)
         plan = make_plan(robot, sols, rate)
-        vis = server.start_server()
+        live = server.start_server(host)
+        if not server.is_loopback(host):
+            warnings.warn(
+                f"the replay viewer listens on host {host!r}: it is reachable from the network, by anyone "
+                f"who can reach this machine; use host='{server.LOOPBACK}' to keep it to this machine",
+                RuntimeWarning,
+                stacklevel=2,
+            )
         try:
-            anim = build_scene(vis, robot, plan)
-            play(vis, anim)
+            anim = build_scene(live.vis, robot, plan)
+            play(live.vis, anim)
         except BaseException:
-            server.stop_server(vis)
+            server.stop_server(live)
             raise
-        server.LIVE.append(vis)
-        url = str(vis.url())
+        server.LIVE.append(live)
+        url = live.url
         print(f"synergy-pin replay: {url}", flush=True)
         if open_browser:
             webbrowser.open(url, new=2)
@@ -85,13 +102,13 @@ def replay(
     target = _check_html_path(html_path)
     with atomic_path(target, suffix=".html") as tmp:  # creates the temp file: proves we may write
         plan = make_plan(robot, sols, rate)
-        vis = server.start_server()
+        temp = server.start_server(server.LOOPBACK)
         try:
-            anim = build_scene(vis, robot, plan)
-            play(vis, anim)
-            html = vis.static_html()
+            anim = build_scene(temp.vis, robot, plan)
+            play(temp.vis, anim)
+            html = temp.vis.static_html()
         finally:
-            server.stop_server(vis)
+            server.stop_server(temp)
         tmp.write_text(html, encoding="utf-8")
         _make_readable(tmp)
     if open_browser:
@@ -105,10 +122,10 @@ def close(url: str | None = None) -> int:
     Returns the number of servers stopped.
     """
     stopped = 0
-    for vis in list(server.LIVE):
-        if url is None or str(vis.url()) == url:
-            server.stop_server(vis)
-            server.LIVE.remove(vis)
+    for live in list(server.LIVE):
+        if url is None or live.url == url:
+            server.LIVE.remove(live)
+            server.stop_server(live)
             stopped += 1
     return stopped
 
