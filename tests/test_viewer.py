@@ -106,6 +106,7 @@ def _chromium(binary: str, html: Path, png: Path, timing: list[str], limit: floa
             "--disable-background-networking", "--disable-component-update", "--disable-sync",
             # Chromium warns that its automatic software-WebGL fallback is going away; opt in.
             "--enable-unsafe-swiftshader",
+            "--enable-logging=stderr", "--v=0",  # the page's console messages, on stderr
             f"--user-data-dir={profile}", f"--screenshot={png}", "--window-size=800,600",
             *timing, html.resolve().as_uri(),
         ]
@@ -121,7 +122,15 @@ def _chromium(binary: str, html: Path, png: Path, timing: list[str], limit: floa
 
 
 def screenshot(html: Path, png: Path) -> np.ndarray:
-    """Render ``html`` in headless Chromium; return the RGB image (H, W, 3) in [0, 1].
+    """Render ``html`` in headless Chromium; return the RGB image (H, W, 3) in [0, 1]."""
+    return render(html, png)[0]
+
+
+_CONSOLE = re.compile(r':INFO:CONSOLE[^\]]*\] "(.*)", source: ')
+
+
+def render(html: Path, png: Path) -> tuple[np.ndarray, list[str]]:
+    """Render ``html`` in headless Chromium; return the RGB image (H, W, 3) in [0, 1] and the console messages.
 
     Chromium runs with a 3 s virtual-time budget. On a heavy page (the UR5's
     10 MB of meshes) that budget sometimes never runs out (about one run in
@@ -138,7 +147,27 @@ def screenshot(html: Path, png: Path) -> np.ndarray:
     if proc is None:
         pytest.fail("headless chromium did not finish (20 s with a virtual-time budget, then 60 s)")
     assert png.is_file(), f"chromium wrote no screenshot (exit {proc.returncode}): {proc.stderr[-2000:]}"
-    return mpimg.imread(str(png))[..., :3]
+    console = [m.group(1) for m in map(_CONSOLE.search, proc.stderr.splitlines()) if m]
+    return mpimg.imread(str(png))[..., :3], console
+
+
+def page_errors(console: list[str]) -> list[str]:
+    """Console messages that report a failure in the page (three.js, meshcat, uncaught exceptions).
+
+    Chromium logs every console level alike, so this goes by the words: three.js's
+    "... failed ... Make sure ...", "Uncaught TypeError ...". Its software renderer's
+    "GL Driver Message ... GPU stall" performance notes are not the page's.
+    """
+    bad = re.compile(r"Uncaught|[Ee]rror|[Ff]ailed|[Mm]ake sure|[Uu]nsupported")
+    return [m for m in console if "GL Driver Message" not in m and bad.search(m)]
+
+
+def dark_grey_pixels(img: np.ndarray) -> int:
+    """Dark, unsaturated pixels (black plastic), below meshcat's black "Open Controls" bar at the top."""
+    from matplotlib.colors import rgb_to_hsv
+
+    hsv = rgb_to_hsv(np.clip(img[25:], 0.0, 1.0))
+    return int(np.count_nonzero((hsv[..., 2] < 0.3) & (hsv[..., 1] < 0.25)))
 
 
 def colour_pixels(img: np.ndarray, rgb: tuple[float, float, float], hue_tol: float = 0.035) -> int:
@@ -237,7 +266,8 @@ def test_planned_trajectory_is_used_without_forward(planar, synergies, tmp_path)
 
 
 def test_headless_chromium_renders_the_arm(planar_html, tmp_path):
-    img = screenshot(planar_html, tmp_path / "planar.png")
+    img, console = render(planar_html, tmp_path / "planar.png")
+    assert not page_errors(console), page_errors(console)
     assert img.shape[:2] == (600, 800)
     assert float(img.std()) > 0.02, "blank frame"
     blue = colour_pixels(img, ARM_BLUE)
@@ -287,11 +317,12 @@ def test_example_robot_data_meshes_load_and_render(tmp_path):
         assert all(c["object"]["object"]["format"] == "dae" and c["object"]["object"]["data"] for c in mine)
     assert len(animation_of(cmds)) == 7 + 2  # 7 bodies, 1 target, 1 path
 
-    img = screenshot(out, tmp_path / "ur5.png")
-    from matplotlib.colors import rgb_to_hsv
-
-    dark = int(np.count_nonzero(rgb_to_hsv(np.clip(img, 0, 1))[..., 2] < 0.3))
-    assert dark > 3000, f"the UR5's black joint housings are not visible: {dark} dark pixels"
+    img, console = render(out, tmp_path / "ur5.png")
+    assert not page_errors(console), page_errors(console)
+    # The housings come from the multi-material meshes meshcat 0.3.2 drops unless split:
+    # about 8200 such pixels split, 2900 (the upper arm's dark bands) unsplit.
+    dark = dark_grey_pixels(img)
+    assert dark > 5000, f"the UR5's black joint housings are not visible: {dark} dark grey pixels"
 
 
 def test_robot_without_visuals_gets_a_skeleton(solutions, tmp_path):
@@ -454,3 +485,4 @@ def test_solutions_of_another_robot_are_rejected(solutions, tmp_path):
     three = sp.Robot.load("planar_arm_2dof", locked_joints=["elbow"], q0=[0.5])
     with pytest.raises(InvalidInputError, match="another robot"):
         viewer.replay(three, solutions, tmp_path / "replay.html")
+
