@@ -15,6 +15,7 @@ import tempfile
 import socket
 import urllib.parse
 import urllib.request
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -486,3 +487,123 @@ def test_solutions_of_another_robot_are_rejected(solutions, tmp_path):
     with pytest.raises(InvalidInputError, match="another robot"):
         viewer.replay(three, solutions, tmp_path / "replay.html")
 
+
+# ------------------------------------------------------- meshes meshcat would drop
+# A box of two parts: the top with texture coordinates and normals, the rest
+# with neither (two faces with normals only). meshcat's browser code merges the
+# parts into one geometry, which three.js refuses when their attributes differ.
+MIXED_OBJ = """\
+# two parts: 'top' with texture coordinates, 'rest' without
+v -0.1 -0.1 -0.1
+v  0.1 -0.1 -0.1
+v  0.1  0.1 -0.1
+v -0.1  0.1 -0.1
+v -0.1 -0.1  0.1
+v  0.1 -0.1  0.1
+v  0.1  0.1  0.1
+v -0.1  0.1  0.1
+vt 0 0
+vt 1 0
+vt 1 1
+vt 0 1
+vn 0 0 1
+vn 0 0 -1
+o top
+f 5/1/1 6/2/1 7/3/1
+f 5/1/1 7/3/1 8/4/1
+o rest
+f 1//2 3//2 2//2
+f 1//2 4//2 3//2
+f 1 2 6
+f 1 6 5
+f 2 3 7
+f 2 7 6
+f 3 4 8
+f 3 8 7
+f 4 1 5
+f 4 5 8
+"""
+
+MESH_GREEN = (0.1, 0.8, 0.2)
+
+
+def one_link_arm(folder: Path, mesh_name: str, mesh_text: str, scale: str = "1 1 2") -> Path:
+    """A URDF in ``folder``: one revolute joint (about y) whose link wears the mesh (the boxes: 0.2 x 0.2 x 0.4 m)."""
+    (folder / "meshes").mkdir()
+    (folder / "meshes" / mesh_name).write_text(mesh_text)
+    urdf = folder / "one_link.urdf"
+    urdf.write_text(f"""<?xml version="1.0"?>
+<robot name="one_link">
+  <link name="base"/>
+  <link name="link1">
+    <inertial><origin xyz="0 0 0.2"/><mass value="1"/>
+      <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>
+    <visual>
+      <origin xyz="0 0 0.2"/>
+      <geometry><mesh filename="meshes/{mesh_name}" scale="{scale}"/></geometry>
+      <material name="green"><color rgba="{' '.join(map(str, MESH_GREEN))} 1"/></material>
+    </visual>
+  </link>
+  <joint name="j1" type="revolute">
+    <parent link="base"/><child link="link1"/><axis xyz="0 1 0"/>
+    <limit lower="-3" upper="3" effort="10" velocity="5"/>
+  </joint>
+  <link name="hand"/>
+  <joint name="hand_joint" type="fixed"><parent link="link1"/><child link="hand"/><origin xyz="0 0 0.4"/></joint>
+</robot>
+""")
+    return urdf
+
+
+def test_obj_faces_get_the_same_attributes():
+    from synergy_pin.viewer.meshes import obj_for_meshcat
+
+    with tempfile.TemporaryDirectory() as tmp:
+        mixed = Path(tmp) / "mixed.obj"
+        mixed.write_text(MIXED_OBJ)
+        text = obj_for_meshcat(mixed)
+        faces = [ln.split()[1:] for ln in text.splitlines() if ln.startswith("f ")]
+        assert len(faces) == 12
+        assert all("/" not in c for f in faces for c in f), "uv and normals must go when faces mix them"
+        assert not any(ln.startswith(("vt ", "vn ")) for ln in text.splitlines())
+        assert [ln for ln in text.splitlines() if ln.startswith("v ")] == [
+            ln for ln in MIXED_OBJ.splitlines() if ln.startswith("v ")]
+        # Faces that agree are left alone (here: all with uv and normals, in two objects).
+        uniform = "\n".join(["v 0 0 0", "v 1 0 0", "v 0 1 0", "vt 0 0", "vn 0 0 1",
+                             "o a", "f 1/1/1 2/1/1 3/1/1", "o b", "f 3/1/1 2/1/1 1/1/1"]) + "\n"
+        (Path(tmp) / "uniform.obj").write_text(uniform)
+        assert obj_for_meshcat(Path(tmp) / "uniform.obj") == uniform
+
+
+@pytest.mark.parametrize("kind", ["obj"])
+def test_mesh_with_mixed_attributes_is_drawn(tmp_path, kind):
+    urdf = one_link_arm(tmp_path, f"mixed.{kind}", MIXED_OBJ)
+    robot = sp.Robot.load(str(urdf))
+    assert robot.visual_model is not None and robot.visual_model.ngeoms == 1
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # the mesh must not be reported as dropped
+        out = Path(viewer.replay(robot, reach_of(robot, np.array([0.4])), tmp_path / "mixed.html"))
+    cmds = decode_commands(out.read_text(encoding="utf-8"))
+    assert any(c["type"] == "set_object" and "/robot/visuals/link1_0" in c["path"] for c in cmds)
+
+    img, console = render(out, tmp_path / "mixed.png")
+    assert not page_errors(console), f"the browser reported errors: {page_errors(console)}"
+    green = colour_pixels(img, MESH_GREEN)
+    assert green > 2000, f"the link's mesh is not visible: {green} green pixels"
+
+
+@pytest.mark.parametrize("damage", ["deleted", "not-a-mesh"])
+def test_unreadable_mesh_is_reported_by_name(tmp_path, damage):
+    urdf = one_link_arm(tmp_path, "part.obj", MIXED_OBJ)
+    robot = sp.Robot.load(str(urdf))  # pinocchio reads the mesh now; the viewer reads the file again later
+    mesh = tmp_path / "meshes" / "part.obj"
+    if damage == "deleted":
+        mesh.unlink()
+    else:
+        mesh.write_bytes(bytes(range(256)) * 8)
+    with pytest.warns(RuntimeWarning, match=r"could not show 1 of 1 .*link1_0 .*" + re.escape(str(mesh))):
+        out = Path(viewer.replay(robot, reach_of(robot, np.array([0.4])), tmp_path / "replay.html"))
+    # Nothing of the robot could be shown: the replay falls back to the skeleton.
+    objects = {c["path"] for c in decode_commands(out.read_text(encoding="utf-8")) if c["type"] == "set_object"}
+    assert not any("/robot/visuals/" in p for p in objects)
+    assert f"{ROOT}/skeleton/joint_1/ball" in objects

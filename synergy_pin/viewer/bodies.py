@@ -1,9 +1,15 @@
 """The robot's bodies in the meshcat scene: its visual geometry, or a ball-and-stick skeleton.
 
 Visual meshes load through pinocchio's ``MeshcatVisualizer`` (primitives,
-.stl, .obj, .dae); Collada files meshcat 0.3.2 would draw only in part go
-through :func:`synergy_pin.viewer.collada.split_collada` first. Robots without
-visual geometry get balls at the joints and sticks along the links.
+.stl, .obj, .dae, and other formats from the triangles pinocchio loaded), with
+two corrections so that meshcat's browser code draws every part of a link:
+Collada files it would draw only in part go through
+:func:`synergy_pin.viewer.collada.split_collada`, and OBJ files whose faces mix
+attributes through :func:`synergy_pin.viewer.meshes.obj_for_meshcat`. A
+geometry that still cannot be shown (its file unreadable, or not a mesh) is
+left out with a RuntimeWarning naming it and its file. Robots without visual
+geometry (or none that could be shown) get balls at the joints and sticks
+along the links.
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ from numpy.typing import NDArray
 
 from ..robot import Robot
 from .collada import split_collada
+from .meshes import obj_for_meshcat
 
 __all__ = ["Movers", "load_robot", "rgb_hex", "translation"]
 
@@ -65,12 +72,25 @@ def load_robot(root: Any, robot: Robot, size: float) -> tuple[Movers, dict[str, 
     return _load_skeleton(root, robot, size), scales
 
 
-def _load_visuals(root: Any, robot: Robot) -> list[tuple[str, int]]:
-    """Load visual geometry with pinocchio's MeshcatVisualizer; (node, geometry id) of those shown."""
+def _visualizer_class() -> type:
+    """pinocchio's MeshcatVisualizer, with OBJ files normalised on their way to meshcat."""
+    import meshcat.geometry as mg
     from pinocchio.visualize import MeshcatVisualizer
 
+    class Visualizer(MeshcatVisualizer):  # type: ignore[misc]
+        def loadMeshFromFile(self, geometry_object: Any) -> Any:  # noqa: N802 - pinocchio's name
+            if str(geometry_object.meshPath).lower().endswith(".obj"):
+                # As ObjMeshGeometry.from_file does: meshcat 0.3.2's ObjMeshGeometry(text) raises a TypeError.
+                return mg.MeshGeometry(obj_for_meshcat(geometry_object.meshPath), "obj")
+            return super().loadMeshFromFile(geometry_object)
+
+    return Visualizer
+
+
+def _load_visuals(root: Any, robot: Robot) -> list[tuple[str, int]]:
+    """Load visual geometry with pinocchio's MeshcatVisualizer; (node, geometry id) of those shown."""
     vmodel = robot.visual_model
-    viz = MeshcatVisualizer(robot.model, None, vmodel)
+    viz = _visualizer_class()(robot.model, None, vmodel)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # "no get_image" and friends
         viz.initViewer(viewer=root)
@@ -95,13 +115,15 @@ def _load_visuals(root: Any, robot: Robot) -> list[tuple[str, int]]:
             warnings.simplefilter("always")
             viz.loadViewerGeometryObject(obj, pin.GeometryType.VISUAL)
         if any(issubclass(w.category, UserWarning) and obj.name in str(w.message) for w in caught):
-            failed.append(f"{obj.name} ({_first_line(caught)})")
+            mesh = f"mesh '{obj.meshPath}': " if obj.meshPath else ""
+            failed.append(f"{obj.name} ({mesh}{_first_line(caught)})")
             continue
         shown.append((node, gid))
     if failed:
+        more = f"; and {len(failed) - 5} more" if len(failed) > 5 else ""
         warnings.warn(
             f"the replay could not show {len(failed)} of {vmodel.ngeoms} visual geometries of "
-            f"'{robot.source}': " + "; ".join(failed[:5]),
+            f"'{robot.source}': " + "; ".join(failed[:5]) + more,
             RuntimeWarning,
             stacklevel=5,  # replay()'s caller: replay -> build_scene -> load_robot -> _load_visuals
         )
