@@ -524,6 +524,74 @@ f 4 1 5
 f 4 5 8
 """
 
+# The same box in Collada: two single-material meshes, only the top with texture coordinates.
+_BOX = [(-0.1, -0.1, -0.1), (0.1, -0.1, -0.1), (0.1, 0.1, -0.1), (-0.1, 0.1, -0.1),
+        (-0.1, -0.1, 0.1), (0.1, -0.1, 0.1), (0.1, 0.1, 0.1), (-0.1, 0.1, 0.1)]
+_TOP = [(4, 5, 6), (4, 6, 7)]
+_REST = [(0, 2, 1), (0, 3, 2), (0, 1, 5), (0, 5, 4), (1, 2, 6), (1, 6, 5), (2, 3, 7), (2, 7, 6), (3, 0, 4), (3, 4, 7)]
+
+
+def _normal(tri: tuple[int, int, int]) -> np.ndarray:
+    a, b, c = (np.array(_BOX[i]) for i in tri)
+    n = np.cross(b - a, c - a)
+    return n / np.linalg.norm(n)
+
+
+def _dae_mesh(name: str, tris: list[tuple[int, int, int]], uv: bool) -> str:
+    pos = " ".join(f"{c:g}" for i in sorted({i for t in tris for i in t}) for c in _BOX[i])
+    used = sorted({i for t in tris for i in t})
+    index = {v: k for k, v in enumerate(used)}
+    normals = " ".join(f"{c:g}" for t in tris for c in _normal(t))
+    corners = []
+    for f, t in enumerate(tris):
+        for k, v in enumerate(t):
+            corners += [index[v], f] + ([k] if uv else [])
+    uv_source = (f'<source id="{name}-uv"><float_array id="{name}-uv-a" count="6">0 0 1 0 1 1</float_array>'
+                 f'<technique_common><accessor source="#{name}-uv-a" count="3" stride="2">'
+                 '<param name="S" type="float"/><param name="T" type="float"/></accessor></technique_common></source>'
+                 if uv else "")
+    uv_input = f'<input semantic="TEXCOORD" source="#{name}-uv" offset="2" set="0"/>' if uv else ""
+    xyz = '<param name="X" type="float"/><param name="Y" type="float"/><param name="Z" type="float"/>'
+    return f"""
+    <geometry id="{name}" name="{name}"><mesh>
+      <source id="{name}-pos"><float_array id="{name}-pos-a" count="{3 * len(used)}">{pos}</float_array>
+        <technique_common><accessor source="#{name}-pos-a" count="{len(used)}" stride="3">{xyz}</accessor>
+        </technique_common></source>
+      <source id="{name}-n"><float_array id="{name}-n-a" count="{3 * len(tris)}">{normals}</float_array>
+        <technique_common><accessor source="#{name}-n-a" count="{len(tris)}" stride="3">{xyz}</accessor>
+        </technique_common></source>
+      {uv_source}
+      <vertices id="{name}-v"><input semantic="POSITION" source="#{name}-pos"/></vertices>
+      <triangles material="green" count="{len(tris)}">
+        <input semantic="VERTEX" source="#{name}-v" offset="0"/>
+        <input semantic="NORMAL" source="#{name}-n" offset="1"/>
+        {uv_input}
+        <p>{" ".join(map(str, corners))}</p>
+      </triangles>
+    </mesh></geometry>"""
+
+
+def mixed_dae() -> str:
+    inst = ('<instance_geometry url="#{0}"><bind_material><technique_common>'
+            '<instance_material symbol="green" target="#green-mat"/></technique_common></bind_material>'
+            '</instance_geometry>')
+    return f"""<?xml version="1.0" encoding="utf-8"?>
+<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">
+  <asset><unit name="meter" meter="1"/><up_axis>Z_UP</up_axis></asset>
+  <library_effects><effect id="green-fx"><profile_COMMON><technique sid="common"><lambert>
+    <diffuse><color>0.1 0.8 0.2 1</color></diffuse></lambert></technique></profile_COMMON></effect></library_effects>
+  <library_materials><material id="green-mat"><instance_effect url="#green-fx"/></material></library_materials>
+  <library_geometries>{_dae_mesh("top", _TOP, uv=True)}{_dae_mesh("rest", _REST, uv=False)}
+  </library_geometries>
+  <library_visual_scenes><visual_scene id="scene">
+    <node id="top-node">{inst.format("top")}</node>
+    <node id="rest-node">{inst.format("rest")}</node>
+  </visual_scene></library_visual_scenes>
+  <scene><instance_visual_scene url="#scene"/></scene>
+</COLLADA>
+"""
+
+
 MESH_GREEN = (0.1, 0.8, 0.2)
 
 
@@ -575,11 +643,14 @@ def test_obj_faces_get_the_same_attributes():
         assert obj_for_meshcat(Path(tmp) / "uniform.obj") == uniform
 
 
-@pytest.mark.parametrize("kind", ["obj"])
+@pytest.mark.parametrize("kind", ["obj", "dae"])
 def test_mesh_with_mixed_attributes_is_drawn(tmp_path, kind):
-    urdf = one_link_arm(tmp_path, f"mixed.{kind}", MIXED_OBJ)
+    urdf = one_link_arm(tmp_path, f"mixed.{kind}", MIXED_OBJ if kind == "obj" else mixed_dae())
     robot = sp.Robot.load(str(urdf))
     assert robot.visual_model is not None and robot.visual_model.ngeoms == 1
+    if kind == "dae":  # single-material meshes, split because their attributes differ
+        parts = collada.split_collada(str(tmp_path / "meshes" / "mixed.dae"))
+        assert parts is not None and len(parts) == 2
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)  # the mesh must not be reported as dropped
         out = Path(viewer.replay(robot, reach_of(robot, np.array([0.4])), tmp_path / "mixed.html"))

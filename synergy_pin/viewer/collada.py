@@ -5,24 +5,34 @@ What it works around
     bundled in ``meshcat/viewer/dist/main.min.js``) loads a ``.dae`` file with
     three.js's ColladaLoader and merges all its meshes into one geometry with
     ``BufferGeometryUtils.mergeBufferGeometries(geometries, true)``, giving it
-    one material per merged mesh. A mesh that has several materials itself
-    (several ``<triangles>`` with different materials, as in the UR arms'
-    ``shoulder.dae`` and the Panda's links) brings an array of materials into
-    that list, which three.js does not draw: the mesh vanishes (the UR5's
-    shoulder shows only its blue cap).
+    one material per merged mesh. Two cases then go wrong:
+
+    - a mesh that has several materials itself (several ``<triangles>`` with
+      different materials, as in the UR arms' ``shoulder.dae`` and the Panda's
+      links) brings an array of materials into that list, which three.js does
+      not draw: the mesh vanishes (the UR5's shoulder shows only its blue cap);
+    - meshes with different vertex attributes (some with texture coordinates,
+      some without) cannot be merged at all: three.js logs *make sure "uv"
+      attribute exists among all geometries, or in none of them* (or *... the
+      same number of attributes*) and the whole file vanishes
+      (meshcat-dev/meshcat#197; the closed meshcat PR #139 hit it with
+      example-robot-data's ``anymal_base.dae``).
 
     :func:`split_collada` sends each mesh instance as a document of its own
     (the same scene chain, materials and images, one geometry), so there is
     nothing to merge and every part is drawn in its own colours.
 
 When it can be deleted
-    When the meshcat release in use merges only geometries whose attributes
-    and materials are compatible (or keeps the meshes apart). To check a newer
-    meshcat: make :func:`split_collada` return ``None`` and run
-    ``pytest tests/test_viewer.py -k "example_robot_data or collada"``. With
-    meshcat 0.3.2 the UR5's black joint housings then disappear from the
-    screenshot and the test fails; if it passes, this module (and its two
-    callers in :mod:`synergy_pin.viewer.bodies`) can go.
+    When the meshcat release in use draws a mesh's several materials and
+    merges only geometries whose attributes agree (or keeps the meshes
+    apart). To check a newer meshcat, make the splitter a no-op (patch
+    ``synergy_pin.viewer.bodies.split_collada`` to return ``None``) and run
+    ``pytest tests/test_viewer.py -k "example_robot_data or mixed_attributes"``.
+    With meshcat 0.3.2 two tests then fail: the UR5's black joint housings
+    are missing from the screenshot (about 2900 dark pixels instead of 8200),
+    and the Collada box whose meshes differ in texture coordinates vanishes
+    with three.js's merge error in the console. If both pass, this module and
+    its call in :mod:`synergy_pin.viewer.bodies` can go.
 """
 
 from __future__ import annotations
@@ -41,6 +51,8 @@ __all__ = ["MeshFile", "split_collada"]
 _COLLADA = "http://www.collada.org/2005/11/COLLADASchema"
 _NS = "{" + _COLLADA + "}"
 _PRIMITIVES = {_NS + t for t in ("triangles", "polylist", "polygons", "lines", "linestrips", "trifans", "tristrips")}
+# Collada input semantics (set 1 is "TEXCOORD1") -> the three.js attribute they become.
+_ATTRIBUTES = {"NORMAL": "normal", "TEXCOORD": "uv", "TEXCOORD1": "uv2", "COLOR": "color"}
 _NODE_CONTENT = {
     _NS + t
     for t in ("node", "instance_geometry", "instance_node", "instance_camera", "instance_light", "instance_controller")
@@ -126,7 +138,30 @@ def split_collada(path: str) -> list[MeshFile] | None:
         mesh = None if g is None else g.find(_NS + "mesh")
         return 0 if mesh is None else sum(1 for c in mesh if c.tag in _PRIMITIVES)
 
-    if len(instances) < 2 or all(groups(inst) <= 1 for _, inst in instances):
+    def attributes(inst: Any) -> frozenset[str]:
+        """The vertex attributes three.js's ColladaLoader gives the instance's geometry, besides position."""
+        g = geometries.get(inst.get("url", "").lstrip("#"))
+        mesh = None if g is None else g.find(_NS + "mesh")
+        if mesh is None:
+            return frozenset()
+        vertices = mesh.find(_NS + "vertices")
+        names: set[str] = set()
+        for prim in (c for c in mesh if c.tag in _PRIMITIVES):
+            for inp in prim.findall(_NS + "input"):
+                semantic = inp.get("semantic", "")
+                if semantic == "VERTEX":
+                    if vertices is not None:
+                        names.update(v.get("semantic", "") for v in vertices.findall(_NS + "input"))
+                    continue
+                set_no = inp.get("set", "0")
+                names.add(semantic + (set_no if set_no.isdigit() and int(set_no) > 0 else ""))
+        return frozenset(_ATTRIBUTES[n] for n in names if n in _ATTRIBUTES)
+
+    if len(instances) < 2:
+        return None
+    multi_material = any(groups(inst) > 1 for _, inst in instances)
+    mixed_attributes = len({attributes(inst) for _, inst in instances}) > 1
+    if not (multi_material or mixed_attributes):
         return None
     if any(inst.get("url", "").lstrip("#") not in geometries for _, inst in instances):
         return None
