@@ -12,15 +12,20 @@ import shutil
 import signal
 import subprocess
 import tempfile
+import socket
+import urllib.parse
 import urllib.request
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
+import helpers
 import synergy_pin as sp
 from synergy_pin import signals, viewer
+from synergy_pin.viewer import api, collada, scene, server
 from synergy_pin.exceptions import InvalidInputError
 from synergy_pin.kinematics import ee_positions
 from synergy_pin import Solution, SynergySet
@@ -102,6 +107,7 @@ def _chromium(binary: str, html: Path, png: Path, timing: list[str], limit: floa
             "--disable-background-networking", "--disable-component-update", "--disable-sync",
             # Chromium warns that its automatic software-WebGL fallback is going away; opt in.
             "--enable-unsafe-swiftshader",
+            "--enable-logging=stderr", "--v=0",  # the page's console messages, on stderr
             f"--user-data-dir={profile}", f"--screenshot={png}", "--window-size=800,600",
             *timing, html.resolve().as_uri(),
         ]
@@ -117,7 +123,15 @@ def _chromium(binary: str, html: Path, png: Path, timing: list[str], limit: floa
 
 
 def screenshot(html: Path, png: Path) -> np.ndarray:
-    """Render ``html`` in headless Chromium; return the RGB image (H, W, 3) in [0, 1].
+    """Render ``html`` in headless Chromium; return the RGB image (H, W, 3) in [0, 1]."""
+    return render(html, png)[0]
+
+
+_CONSOLE = re.compile(r':INFO:CONSOLE[^\]]*\] "(.*)", source: ')
+
+
+def render(html: Path, png: Path) -> tuple[np.ndarray, list[str]]:
+    """Render ``html`` in headless Chromium; return the RGB image (H, W, 3) in [0, 1] and the console messages.
 
     Chromium runs with a 3 s virtual-time budget. On a heavy page (the UR5's
     10 MB of meshes) that budget sometimes never runs out (about one run in
@@ -134,7 +148,27 @@ def screenshot(html: Path, png: Path) -> np.ndarray:
     if proc is None:
         pytest.fail("headless chromium did not finish (20 s with a virtual-time budget, then 60 s)")
     assert png.is_file(), f"chromium wrote no screenshot (exit {proc.returncode}): {proc.stderr[-2000:]}"
-    return mpimg.imread(str(png))[..., :3]
+    console = [m.group(1) for m in map(_CONSOLE.search, proc.stderr.splitlines()) if m]
+    return mpimg.imread(str(png))[..., :3], console
+
+
+def page_errors(console: list[str]) -> list[str]:
+    """Console messages that report a failure in the page (three.js, meshcat, uncaught exceptions).
+
+    Chromium logs every console level alike, so this goes by the words: three.js's
+    "... failed ... Make sure ...", "Uncaught TypeError ...". Its software renderer's
+    "GL Driver Message ... GPU stall" performance notes are not the page's.
+    """
+    bad = re.compile(r"Uncaught|[Ee]rror|[Ff]ailed|[Mm]ake sure|[Uu]nsupported")
+    return [m for m in console if "GL Driver Message" not in m and bad.search(m)]
+
+
+def dark_grey_pixels(img: np.ndarray) -> int:
+    """Dark, unsaturated pixels (black plastic), below meshcat's black "Open Controls" bar at the top."""
+    from matplotlib.colors import rgb_to_hsv
+
+    hsv = rgb_to_hsv(np.clip(img[25:], 0.0, 1.0))
+    return int(np.count_nonzero((hsv[..., 2] < 0.3) & (hsv[..., 1] < 0.25)))
 
 
 def colour_pixels(img: np.ndarray, rgb: tuple[float, float, float], hue_tol: float = 0.035) -> int:
@@ -233,7 +267,8 @@ def test_planned_trajectory_is_used_without_forward(planar, synergies, tmp_path)
 
 
 def test_headless_chromium_renders_the_arm(planar_html, tmp_path):
-    img = screenshot(planar_html, tmp_path / "planar.png")
+    img, console = render(planar_html, tmp_path / "planar.png")
+    assert not page_errors(console), page_errors(console)
     assert img.shape[:2] == (600, 800)
     assert float(img.std()) > 0.02, "blank frame"
     blue = colour_pixels(img, ARM_BLUE)
@@ -242,7 +277,7 @@ def test_headless_chromium_renders_the_arm(planar_html, tmp_path):
     assert 800 < blue < 0.2 * img.shape[0] * img.shape[1], f"upper arm (blue) not visible: {blue} pixels"
     assert orange > 800, f"forearm (orange) not visible: {orange} pixels"
     # A target ball or a hand path in a reach colour (red, green or purple).
-    marks = sum(colour_pixels(img, viewer._PALETTE[k]) for k in range(N_REACHES))
+    marks = sum(colour_pixels(img, scene.PALETTE[k]) for k in range(N_REACHES))
     assert marks > 50, f"no target or hand path visible: {marks} pixels"
 
 
@@ -264,13 +299,13 @@ def test_example_robot_data_meshes_load_and_render(tmp_path):
     # shoulder.dae holds two meshes, one with three materials: meshcat 0.3.2's
     # browser code would drop that one, so the replay sends one document per mesh.
     shoulder = ur5.visual_model.geometryObjects[ur5.visual_model.getGeometryId("shoulder_link_0")]
-    parts = viewer._collada_parts(shoulder.meshPath)
+    parts = collada.split_collada(shoulder.meshPath)
     assert parts is not None and len(parts) == 2
     for part in parts:
         assert part.text.count("<instance_geometry") == 1
         assert part.text.count("<geometry ") == 1
     base = ur5.visual_model.geometryObjects[ur5.visual_model.getGeometryId("base_link_0")]
-    assert viewer._collada_parts(base.meshPath) is None  # drawn fine as it is
+    assert collada.split_collada(base.meshPath) is None  # drawn fine as it is
 
     sol = reach_of(ur5, np.array([0.3, -0.4, 0.5, 0.0, 0.3, 0.0]))
     out = Path(viewer.replay(ur5, sol, tmp_path / "ur5.html"))
@@ -283,11 +318,12 @@ def test_example_robot_data_meshes_load_and_render(tmp_path):
         assert all(c["object"]["object"]["format"] == "dae" and c["object"]["object"]["data"] for c in mine)
     assert len(animation_of(cmds)) == 7 + 2  # 7 bodies, 1 target, 1 path
 
-    img = screenshot(out, tmp_path / "ur5.png")
-    from matplotlib.colors import rgb_to_hsv
-
-    dark = int(np.count_nonzero(rgb_to_hsv(np.clip(img, 0, 1))[..., 2] < 0.3))
-    assert dark > 3000, f"the UR5's black joint housings are not visible: {dark} dark pixels"
+    img, console = render(out, tmp_path / "ur5.png")
+    assert not page_errors(console), page_errors(console)
+    # The housings come from the multi-material meshes meshcat 0.3.2 drops unless split:
+    # about 8200 such pixels split, 2900 (the upper arm's dark bands) unsplit.
+    dark = dark_grey_pixels(img)
+    assert dark > 5000, f"the UR5's black joint housings are not visible: {dark} dark grey pixels"
 
 
 def test_robot_without_visuals_gets_a_skeleton(solutions, tmp_path):
@@ -309,18 +345,73 @@ def test_robot_without_visuals_gets_a_skeleton(solutions, tmp_path):
     assert colour_pixels(img, ARM_ORANGE) > 100, "skeleton hand not visible"
 
 
-def test_live_mode_serves_on_loopback(planar, solutions, capsys):
-    url = viewer.replay(planar, solutions[:1])
+def start_live(robot: sp.Robot, sols: list, **kwargs) -> tuple[str, int]:
+    """Start a live replay; return its URL and the pid of the server process it started."""
+    before = helpers.children(os.getpid())
+    url = viewer.replay(robot, sols, **kwargs)
+    started = helpers.children(os.getpid()) - before
+    assert len(started) == 1, f"expected one server process, found {started}"
+    return url, started.pop()
+
+
+def port_of(url: str) -> int:
+    port = urllib.parse.urlsplit(url).port
+    assert port is not None
+    return port
+
+
+needs_proc = pytest.mark.skipif(not helpers.has_proc_net(), reason="reads processes and sockets from Linux's /proc")
+
+
+@needs_proc
+def test_live_mode_serves_on_loopback_only(planar, solutions, capsys):
+    url, pid = start_live(planar, solutions[:1])
+    port = port_of(url)
     try:
         assert url.startswith("http://127.0.0.1:")
         assert url in capsys.readouterr().out
         with urllib.request.urlopen(url, timeout=10) as resp:
             assert resp.status == 200
             assert b"<html" in resp.read().lower()
+        # The viewer (HTTP/WebSocket) and meshcat's command socket (ZMQ): loopback only.
+        sockets = helpers.listening_sockets(pid)
+        assert port in {p for _, p in sockets}
+        assert len(sockets) == 2, sockets
+        assert {a for a, _ in sockets} == {"127.0.0.1"}, f"the server listens beyond loopback: {sockets}"
+        outward = helpers.outward_address()
+        if outward is not None:  # this machine's network address must not answer
+            with pytest.raises(OSError):
+                socket.create_connection((outward, port), timeout=3).close()
     finally:
         stopped = viewer.close(url)
     assert stopped == 1
     assert viewer.close(url) == 0
+    assert helpers.gone(pid), "close() left the server process running"
+    assert port not in helpers.listening_ports()
+
+
+@needs_proc
+def test_live_mode_on_another_host_warns(planar, solutions):
+    with pytest.warns(RuntimeWarning, match="reachable from the network"):
+        url, pid = start_live(planar, solutions[:1], host="0.0.0.0")
+    try:
+        sockets = dict((p, a) for a, p in helpers.listening_sockets(pid))
+        assert sockets.pop(port_of(url)) == "0.0.0.0"  # the viewer, on every interface as asked
+        assert set(sockets.values()) == {"127.0.0.1"}  # meshcat's command socket stays on loopback
+        with urllib.request.urlopen(url, timeout=10) as resp:
+            assert resp.status == 200
+    finally:
+        viewer.close(url)
+    assert helpers.gone(pid)
+
+
+@pytest.mark.parametrize("host", ["", "no-such-host.invalid", "192.0.2.254"])
+def test_bad_host_is_rejected(planar, solutions, host):
+    before = helpers.children(os.getpid()) if helpers.has_proc_net() else set()
+    with pytest.raises(InvalidInputError, match="cannot serve the replay|host must be"):
+        viewer.replay(planar, solutions[:1], host=host)
+    if helpers.has_proc_net():
+        assert helpers.children(os.getpid()) <= before, "a failed start left a server process"
 
 
 @pytest.fixture
@@ -330,8 +421,8 @@ def no_expensive_work(monkeypatch):
     def boom(*args, **kwargs):
         raise AssertionError("replay did expensive work before validating html_path")
 
-    monkeypatch.setattr(viewer, "_plan", boom)
-    monkeypatch.setattr(viewer, "_start_server", boom)
+    monkeypatch.setattr(api, "make_plan", boom)
+    monkeypatch.setattr(server, "start_server", boom)
 
 
 @pytest.mark.parametrize("case", ["missing-folder", "is-a-folder", "trailing-slash"])
@@ -374,7 +465,7 @@ def test_failure_mid_way_leaves_no_file(planar, solutions, tmp_path, monkeypatch
     def broken(*args, **kwargs):
         raise RuntimeError("scene failed")
 
-    monkeypatch.setattr(viewer, "_build_scene", broken)
+    monkeypatch.setattr(api, "build_scene", broken)
     with pytest.raises(RuntimeError, match="scene failed"):
         viewer.replay(planar, solutions, tmp_path / "replay.html")
     assert list(tmp_path.iterdir()) == []
@@ -395,3 +486,195 @@ def test_solutions_of_another_robot_are_rejected(solutions, tmp_path):
     three = sp.Robot.load("planar_arm_2dof", locked_joints=["elbow"], q0=[0.5])
     with pytest.raises(InvalidInputError, match="another robot"):
         viewer.replay(three, solutions, tmp_path / "replay.html")
+
+
+# ------------------------------------------------------- meshes meshcat would drop
+# A box of two parts: the top with texture coordinates and normals, the rest
+# with neither (two faces with normals only). meshcat's browser code merges the
+# parts into one geometry, which three.js refuses when their attributes differ.
+MIXED_OBJ = """\
+# two parts: 'top' with texture coordinates, 'rest' without
+v -0.1 -0.1 -0.1
+v  0.1 -0.1 -0.1
+v  0.1  0.1 -0.1
+v -0.1  0.1 -0.1
+v -0.1 -0.1  0.1
+v  0.1 -0.1  0.1
+v  0.1  0.1  0.1
+v -0.1  0.1  0.1
+vt 0 0
+vt 1 0
+vt 1 1
+vt 0 1
+vn 0 0 1
+vn 0 0 -1
+o top
+f 5/1/1 6/2/1 7/3/1
+f 5/1/1 7/3/1 8/4/1
+o rest
+f 1//2 3//2 2//2
+f 1//2 4//2 3//2
+f 1 2 6
+f 1 6 5
+f 2 3 7
+f 2 7 6
+f 3 4 8
+f 3 8 7
+f 4 1 5
+f 4 5 8
+"""
+
+# The same box in Collada: two single-material meshes, only the top with texture coordinates.
+_BOX = [(-0.1, -0.1, -0.1), (0.1, -0.1, -0.1), (0.1, 0.1, -0.1), (-0.1, 0.1, -0.1),
+        (-0.1, -0.1, 0.1), (0.1, -0.1, 0.1), (0.1, 0.1, 0.1), (-0.1, 0.1, 0.1)]
+_TOP = [(4, 5, 6), (4, 6, 7)]
+_REST = [(0, 2, 1), (0, 3, 2), (0, 1, 5), (0, 5, 4), (1, 2, 6), (1, 6, 5), (2, 3, 7), (2, 7, 6), (3, 0, 4), (3, 4, 7)]
+
+
+def _normal(tri: tuple[int, int, int]) -> np.ndarray:
+    a, b, c = (np.array(_BOX[i]) for i in tri)
+    n = np.cross(b - a, c - a)
+    return n / np.linalg.norm(n)
+
+
+def _dae_mesh(name: str, tris: list[tuple[int, int, int]], uv: bool) -> str:
+    pos = " ".join(f"{c:g}" for i in sorted({i for t in tris for i in t}) for c in _BOX[i])
+    used = sorted({i for t in tris for i in t})
+    index = {v: k for k, v in enumerate(used)}
+    normals = " ".join(f"{c:g}" for t in tris for c in _normal(t))
+    corners = []
+    for f, t in enumerate(tris):
+        for k, v in enumerate(t):
+            corners += [index[v], f] + ([k] if uv else [])
+    uv_source = (f'<source id="{name}-uv"><float_array id="{name}-uv-a" count="6">0 0 1 0 1 1</float_array>'
+                 f'<technique_common><accessor source="#{name}-uv-a" count="3" stride="2">'
+                 '<param name="S" type="float"/><param name="T" type="float"/></accessor></technique_common></source>'
+                 if uv else "")
+    uv_input = f'<input semantic="TEXCOORD" source="#{name}-uv" offset="2" set="0"/>' if uv else ""
+    xyz = '<param name="X" type="float"/><param name="Y" type="float"/><param name="Z" type="float"/>'
+    return f"""
+    <geometry id="{name}" name="{name}"><mesh>
+      <source id="{name}-pos"><float_array id="{name}-pos-a" count="{3 * len(used)}">{pos}</float_array>
+        <technique_common><accessor source="#{name}-pos-a" count="{len(used)}" stride="3">{xyz}</accessor>
+        </technique_common></source>
+      <source id="{name}-n"><float_array id="{name}-n-a" count="{3 * len(tris)}">{normals}</float_array>
+        <technique_common><accessor source="#{name}-n-a" count="{len(tris)}" stride="3">{xyz}</accessor>
+        </technique_common></source>
+      {uv_source}
+      <vertices id="{name}-v"><input semantic="POSITION" source="#{name}-pos"/></vertices>
+      <triangles material="green" count="{len(tris)}">
+        <input semantic="VERTEX" source="#{name}-v" offset="0"/>
+        <input semantic="NORMAL" source="#{name}-n" offset="1"/>
+        {uv_input}
+        <p>{" ".join(map(str, corners))}</p>
+      </triangles>
+    </mesh></geometry>"""
+
+
+def mixed_dae() -> str:
+    inst = ('<instance_geometry url="#{0}"><bind_material><technique_common>'
+            '<instance_material symbol="green" target="#green-mat"/></technique_common></bind_material>'
+            '</instance_geometry>')
+    return f"""<?xml version="1.0" encoding="utf-8"?>
+<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">
+  <asset><unit name="meter" meter="1"/><up_axis>Z_UP</up_axis></asset>
+  <library_effects><effect id="green-fx"><profile_COMMON><technique sid="common"><lambert>
+    <diffuse><color>0.1 0.8 0.2 1</color></diffuse></lambert></technique></profile_COMMON></effect></library_effects>
+  <library_materials><material id="green-mat"><instance_effect url="#green-fx"/></material></library_materials>
+  <library_geometries>{_dae_mesh("top", _TOP, uv=True)}{_dae_mesh("rest", _REST, uv=False)}
+  </library_geometries>
+  <library_visual_scenes><visual_scene id="scene">
+    <node id="top-node">{inst.format("top")}</node>
+    <node id="rest-node">{inst.format("rest")}</node>
+  </visual_scene></library_visual_scenes>
+  <scene><instance_visual_scene url="#scene"/></scene>
+</COLLADA>
+"""
+
+
+MESH_GREEN = (0.1, 0.8, 0.2)
+
+
+def one_link_arm(folder: Path, mesh_name: str, mesh_text: str, scale: str = "1 1 2") -> Path:
+    """A URDF in ``folder``: one revolute joint (about y) whose link wears the mesh (the boxes: 0.2 x 0.2 x 0.4 m)."""
+    (folder / "meshes").mkdir()
+    (folder / "meshes" / mesh_name).write_text(mesh_text)
+    urdf = folder / "one_link.urdf"
+    urdf.write_text(f"""<?xml version="1.0"?>
+<robot name="one_link">
+  <link name="base"/>
+  <link name="link1">
+    <inertial><origin xyz="0 0 0.2"/><mass value="1"/>
+      <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>
+    <visual>
+      <origin xyz="0 0 0.2"/>
+      <geometry><mesh filename="meshes/{mesh_name}" scale="{scale}"/></geometry>
+      <material name="green"><color rgba="{' '.join(map(str, MESH_GREEN))} 1"/></material>
+    </visual>
+  </link>
+  <joint name="j1" type="revolute">
+    <parent link="base"/><child link="link1"/><axis xyz="0 1 0"/>
+    <limit lower="-3" upper="3" effort="10" velocity="5"/>
+  </joint>
+  <link name="hand"/>
+  <joint name="hand_joint" type="fixed"><parent link="link1"/><child link="hand"/><origin xyz="0 0 0.4"/></joint>
+</robot>
+""")
+    return urdf
+
+
+def test_obj_faces_get_the_same_attributes():
+    from synergy_pin.viewer.meshes import obj_for_meshcat
+
+    with tempfile.TemporaryDirectory() as tmp:
+        mixed = Path(tmp) / "mixed.obj"
+        mixed.write_text(MIXED_OBJ)
+        text = obj_for_meshcat(mixed)
+        faces = [ln.split()[1:] for ln in text.splitlines() if ln.startswith("f ")]
+        assert len(faces) == 12
+        assert all("/" not in c for f in faces for c in f), "uv and normals must go when faces mix them"
+        assert not any(ln.startswith(("vt ", "vn ")) for ln in text.splitlines())
+        assert [ln for ln in text.splitlines() if ln.startswith("v ")] == [
+            ln for ln in MIXED_OBJ.splitlines() if ln.startswith("v ")]
+        # Faces that agree are left alone (here: all with uv and normals, in two objects).
+        uniform = "\n".join(["v 0 0 0", "v 1 0 0", "v 0 1 0", "vt 0 0", "vn 0 0 1",
+                             "o a", "f 1/1/1 2/1/1 3/1/1", "o b", "f 3/1/1 2/1/1 1/1/1"]) + "\n"
+        (Path(tmp) / "uniform.obj").write_text(uniform)
+        assert obj_for_meshcat(Path(tmp) / "uniform.obj") == uniform
+
+
+@pytest.mark.parametrize("kind", ["obj", "dae"])
+def test_mesh_with_mixed_attributes_is_drawn(tmp_path, kind):
+    urdf = one_link_arm(tmp_path, f"mixed.{kind}", MIXED_OBJ if kind == "obj" else mixed_dae())
+    robot = sp.Robot.load(str(urdf))
+    assert robot.visual_model is not None and robot.visual_model.ngeoms == 1
+    if kind == "dae":  # single-material meshes, split because their attributes differ
+        parts = collada.split_collada(str(tmp_path / "meshes" / "mixed.dae"))
+        assert parts is not None and len(parts) == 2
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # the mesh must not be reported as dropped
+        out = Path(viewer.replay(robot, reach_of(robot, np.array([0.4])), tmp_path / "mixed.html"))
+    cmds = decode_commands(out.read_text(encoding="utf-8"))
+    assert any(c["type"] == "set_object" and "/robot/visuals/link1_0" in c["path"] for c in cmds)
+
+    img, console = render(out, tmp_path / "mixed.png")
+    assert not page_errors(console), f"the browser reported errors: {page_errors(console)}"
+    green = colour_pixels(img, MESH_GREEN)
+    assert green > 2000, f"the link's mesh is not visible: {green} green pixels"
+
+
+@pytest.mark.parametrize("damage", ["deleted", "not-a-mesh"])
+def test_unreadable_mesh_is_reported_by_name(tmp_path, damage):
+    urdf = one_link_arm(tmp_path, "part.obj", MIXED_OBJ)
+    robot = sp.Robot.load(str(urdf))  # pinocchio reads the mesh now; the viewer reads the file again later
+    mesh = tmp_path / "meshes" / "part.obj"
+    if damage == "deleted":
+        mesh.unlink()
+    else:
+        mesh.write_bytes(bytes(range(256)) * 8)
+    with pytest.warns(RuntimeWarning, match=r"could not show 1 of 1 .*link1_0 .*" + re.escape(str(mesh))):
+        out = Path(viewer.replay(robot, reach_of(robot, np.array([0.4])), tmp_path / "replay.html"))
+    # Nothing of the robot could be shown: the replay falls back to the skeleton.
+    objects = {c["path"] for c in decode_commands(out.read_text(encoding="utf-8")) if c["type"] == "set_object"}
+    assert not any("/robot/visuals/" in p for p in objects)
+    assert f"{ROOT}/skeleton/joint_1/ball" in objects
