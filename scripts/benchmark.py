@@ -30,7 +30,7 @@ What is measured (robot: ``Robot.load("planar_arm_2dof")``, T = 1 s, N = 1000 st
 
 3. **One reach** q0 -> q_target, for the set explored from the 100
    minimum-jerk signals and for a 90-signal random set: the kernel
-   ``ReachSolver.run(batch, verify_forward=False)`` on a prepared one-target
+   ``ReachSolver.run(batch, SolveOptions(verify=False))`` on a prepared one-target
    batch (combinators a, Θa with its derivatives, D(Θa), the projection b and
    err_P), split into the public steps ``interpolate``, ``ideal_torques`` and
    ``project`` of :mod:`synergy_pin.solver`; and the public
@@ -100,9 +100,12 @@ from timing import CpuMeter, Timed, Timing, cpu_model, loadavg, n_procs  # noqa:
 
 import synergy_pin  # noqa: E402
 from synergy_pin import Robot, dynamics, kinematics, signals, tasks  # noqa: E402
-from synergy_pin.solver import ReachSolver, ideal_torques, project  # noqa: E402
+from synergy_pin.solver import ReachSolver, SolveOptions, ideal_torques, project  # noqa: E402
 from synergy_pin.synergies import SynergySet  # noqa: E402
 from synergy_pin.trajectory import midpoint_samples  # noqa: E402
+
+#: The paper's four steps without the forward simulation (the reach kernel that is timed).
+NO_VERIFY = SolveOptions(verify=False)
 
 ROBOT_NAME = "planar_arm_2dof"
 DURATION = 1.0
@@ -505,12 +508,12 @@ def bench_reach(robot: Robot, sz: Sizes, mj_sig: signals.Signals, timing: Timing
     # Factorisations: one-off per set (the first solve builds them).
     fac = timing.run("factorisation", {"mj": Timed(factorise(syn, batch.rows)),
                                        "rnd": Timed(factorise(rnd, batch.rows))}, cap=2.0)
-    res = solver.run(batch, verify_forward=False)  # builds syn's factorisations
-    solver_r.run(batch, verify_forward=False)
+    res = solver.run(batch, NO_VERIFY)  # builds syn's factorisations
+    solver_r.run(batch, NO_VERIFY)
     interp, u_ideal = res.interpolation, res.projection.torques_ideal
     items = {
-        "kernel": Timed(lambda: solver.run(batch, verify_forward=False), 0),
-        "kernel_rnd": Timed(lambda: solver_r.run(batch, verify_forward=False), 0),
+        "kernel": Timed(lambda: solver.run(batch, NO_VERIFY), 0),
+        "kernel_rnd": Timed(lambda: solver_r.run(batch, NO_VERIFY), 0),
         "interpolate": Timed(lambda: solver.interpolate(batch), 0),
         "ideal_torques": Timed(lambda: ideal_torques(robot, interp), 0),
         "project": Timed(lambda: project(solver.projector, u_ideal), 0),
@@ -533,7 +536,7 @@ def bench_reach(robot: Robot, sz: Sizes, mj_sig: signals.Signals, timing: Timing
     nyn = syn.n_synergies
     say(f"    q_target = {np.array2string(q_t, precision=4)} rad;  err_P = {sol.err_projection:.2e} N·m·s^½ "
         f"(random set: {sol_r.err_projection:.2e}), err_forward = {sol.err_forward:.2e}")
-    say(f"    kernel solver.run(verify_forward=False), {nyn} minimum-jerk synergies  {fmt_time(best['kernel']):>10}"
+    say(f"    kernel solver.run(verify=False), {nyn} minimum-jerk synergies  {fmt_time(best['kernel']):>10}"
         f"   ({items['kernel'].number} calls per block)")
     steps_sum = best["interpolate"] + best["ideal_torques"] + best["project"]
     say(f"      steps timed alone (warm caches): interpolate (a, Θa, derivatives) {fmt_time(best['interpolate'])}"
@@ -543,7 +546,7 @@ def bench_reach(robot: Robot, sz: Sizes, mj_sig: signals.Signals, timing: Timing
         " colder caches), the joint-limit check and the result object")
     mb = 3 * syn.theta.q.nbytes / 1e6
     say(f"      Θ, Θ̇, Θ̈ of the set: {mb:.2g} MB streamed by interpolate")
-    say(f"    kernel solver.run(verify_forward=False), {rnd.n_synergies} random synergies"
+    say(f"    kernel solver.run(verify=False), {rnd.n_synergies} random synergies"
         f"{'':8}{fmt_time(best['kernel_rnd']):>10}")
     say(f"    solve(verify=False)                          {fmt_time(best['solve']):>10}")
     say(f"    solve(verify=True), with forward simulation  {fmt_time(best['solve_verify']):>10}")

@@ -58,7 +58,17 @@ class JointLimits:
         return not (np.isfinite(self.lower).any() or np.isfinite(self.upper).any())
 
     def with_margin(self, margin: float) -> "JointLimits":
+        """The same limits asking plans to keep ``margin`` [rad | m] from them."""
         return JointLimits(self.lower, self.upper, self.names, float(margin))
+
+    def margins(self) -> NDArray[np.float64]:
+        """(nv,) the margin per joint: ``margin``, but at most 5 % of the joint's range."""
+        return np.minimum(self.margin, 0.05 * (self.upper - self.lower))
+
+    def inner_bounds(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(nv,), (nv,) the limits moved in by :meth:`margins` (``±inf`` stay unbounded)."""
+        m = self.margins()
+        return self.lower + m, self.upper - m
 
     def inside(self, q: NDArray[np.float64], *, tol: float = LIMIT_TOLERANCE, axis: int | tuple[int, ...] | None = None) -> NDArray[np.bool_]:
         """Whether ``q`` (..., nv) lies within the limits (± ``tol``).

@@ -26,7 +26,7 @@ from .dynamics import inverse_dynamics, simulate
 from .exceptions import InvalidInputError
 from .robot import Robot
 from .signals import Signals
-from .solver import Evaluation, Interpolation, ReachSolver, Solution
+from .solver import Evaluation, Interpolation, ReachSolver, Solution, SolveOptions
 from .tasks import HandReach, JointReach, Task
 from .trajectory import Trajectory
 from .validation import as_float_array, positive
@@ -172,12 +172,26 @@ class SynergySet:
         q_target: ArrayLike | None = None,
         ee_target: ArrayLike | None = None,
         verify: bool = True,
+        refine: bool = False,
+        joint_limits: bool = True,
+        torque_limits: bool = True,
+        criterion: str = "norm",
+        options: SolveOptions | None = None,
     ) -> Solution:
         """Solve one reach from ``q0``: a :class:`~synergy_pin.tasks.Task`, or a joint
         target (nv,) [rad | m], or a hand target (3,) [m].
 
-        ``verify=False`` skips the forward simulation (``err_forward*`` are then ``None``).
+        - ``verify=False`` skips the forward simulation (``err_forward*`` are then ``None``);
+        - ``refine=True`` corrects the synergy mix until the simulated reach lands
+          (see :mod:`synergy_pin.solver.refine`); the open-loop error stays in
+          ``err_forward_ee_open_loop``;
+        - ``joint_limits`` / ``torque_limits``: keep the plan inside the joint limits
+          and the torques within the URDF effort limits (both on by default; they
+          change nothing when they are not reached);
+        - ``criterion``: how hand-space solves choose among redundant solutions;
+        - ``options``: all of these as one :class:`~synergy_pin.solver.SolveOptions`.
         """
+        opts = options or SolveOptions(verify, joint_limits, torque_limits, refine, criterion=criterion)
         if task is not None:
             if q_target is not None or ee_target is not None:
                 raise InvalidInputError("give a task or a target, not both")
@@ -186,12 +200,12 @@ class SynergySet:
                     f"solve() takes a Task (JointReach, HandReach, ...), got {type(task).__name__}; "
                     "for arrays use q_target=... or ee_target=..."
                 )
-            return self.solver.solve([task], verify_forward=verify)[0]
+            return self.solver.solve([task], opts)[0]
         if q_target is not None and np.ndim(q_target) != 1:
             raise InvalidInputError(f"q_target must be one posture ({self.robot.nv},); use solve_many for several")
         if ee_target is not None and np.ndim(ee_target) != 1:
             raise InvalidInputError("ee_target must be one point; use solve_many for several")
-        return self.solve_many(q_targets=q_target, ee_targets=ee_target, verify=verify)[0]
+        return self.solve_many(q_targets=q_target, ee_targets=ee_target, options=opts)[0]
 
     def solve_many(
         self,
@@ -200,8 +214,17 @@ class SynergySet:
         q_targets: ArrayLike | None = None,
         ee_targets: ArrayLike | None = None,
         verify: bool = True,
+        refine: bool = False,
+        joint_limits: bool = True,
+        torque_limits: bool = True,
+        criterion: str = "norm",
+        options: SolveOptions | None = None,
     ) -> list[Solution]:
-        """Solve M reaches in batches: tasks, or joint targets (M, nv), or hand targets (M, 3) [m]."""
+        """Solve M reaches in batches: tasks, or joint targets (M, nv), or hand targets (M, 3) [m].
+
+        The options are those of :meth:`solve`.
+        """
+        opts = options or SolveOptions(verify, joint_limits, torque_limits, refine, criterion=criterion)
         if tasks is None:
             tasks = tasks_from_targets(self.robot, q_targets, ee_targets)
         elif q_targets is not None or ee_targets is not None:
@@ -212,18 +235,37 @@ class SynergySet:
         bad = [type(t).__name__ for t in tasks if not isinstance(t, Task)]
         if bad:
             raise InvalidInputError(f"solve_many() takes Task objects, got {bad[0]}")
-        return self.solver.solve(tasks, verify_forward=verify)
+        return self.solver.solve(tasks, opts)
 
-    def evaluate(self, q_targets: ArrayLike, *, verify: bool = False, chunk: int = 512) -> Evaluation:
-        """Errors only, for many joint targets (M, nv), in batches of ``chunk``.
+    def evaluate(
+        self,
+        q_targets: ArrayLike | None = None,
+        *,
+        tasks: Sequence[Task] | None = None,
+        verify: bool = False,
+        chunk: int = 512,
+        options: SolveOptions | None = None,
+    ) -> Evaluation:
+        """Errors only, for many joint targets (M, nv) or tasks of one kind, in batches of ``chunk``.
 
         Returns an :class:`~synergy_pin.solver.Evaluation`: ``err_interpolation``,
-        ``err_projection`` and, with ``verify``, ``err_forward`` and ``err_forward_ee``, each (M,).
+        ``err_projection`` and, with ``verify``, ``err_forward``, ``err_forward_ee``,
+        ``hand_error`` and ``hand_speed``, each (M,). A target that cannot be met
+        within the joint limits gets the plan inside them that comes closest
+        (``best_fit``), so one such target does not stop the rest.
         """
-        return self.solver.evaluate(np.asarray(q_targets, dtype=float), verify_forward=verify, chunk=chunk)
+        opts = options or SolveOptions(verify=verify, best_fit=True)
+        if (q_targets is None) == (tasks is None):
+            raise InvalidInputError("give exactly one of q_targets / tasks")
+        if tasks is not None:
+            return self.solver.evaluate_tasks(list(tasks), opts, chunk=chunk)
+        return self.solver.evaluate(np.asarray(q_targets, dtype=float), opts, chunk=chunk)
 
-    def interpolate(self, q_targets: ArrayLike) -> Interpolation:
+    def interpolate(self, q_targets: ArrayLike, *, options: SolveOptions | None = None) -> Interpolation:
         """Step 1 only, for joint targets (M, nv): combinators ``alpha`` (M, K) and the
-        interpolant with exact derivatives (M signals). Continuous joints move the
-        short way round to their target angle."""
-        return self.solver.interpolate(self.solver.joint_batch(np.asarray(q_targets, dtype=float)))
+        interpolant with exact derivatives (M signals), within the joint limits
+        unless ``options`` say otherwise (a target they cannot meet within the
+        limits gets the closest plan inside them, as in :meth:`evaluate`).
+        Continuous joints move the short way round to their target angle."""
+        batch = self.solver.joint_batch(np.asarray(q_targets, dtype=float))
+        return self.solver.interpolate(batch, options or SolveOptions(verify=False, best_fit=True))

@@ -113,7 +113,9 @@ def workspace_grid(robot: Robot, n: int = 900, *, seed: int = 0, margin: float =
 def reduce(full: SynergySet, proto_targets: NDArray[np.float64], *, info: dict[str, Any] | None = None) -> SynergySet:
     """The reduced set for proto-tasks ``proto_targets`` (P, nv) [rad | m]: P synergies.
 
-    Θ_k = Θ0 α_k with its exact derivatives; Φ_k = D(Θ_k).
+    Θ_k = Θ0 α_k with its exact derivatives; Φ_k = D(Θ_k). Each plan stays
+    inside the joint limits; a proto-task that Θ0 cannot reach exactly within
+    them gets the plan inside them that comes closest.
     """
     interp = full.interpolate(proto_targets)
     tr = interp.trajectory

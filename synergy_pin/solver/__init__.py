@@ -11,7 +11,7 @@
 from __future__ import annotations
 
 from .batch import ReachBatch, group_goals
-from .reach import ReachResult, ReachSolver
+from .reach import ReachResult, ReachSolver, SolveOptions
 from .solution import Evaluation, Solution
 from .steps import ForwardCheck, Interpolation, Projection, ideal_torques, interpolate, project, verify
 
@@ -19,6 +19,7 @@ __all__ = [
     "ReachBatch",
     "ReachSolver",
     "ReachResult",
+    "SolveOptions",
     "Solution",
     "Evaluation",
     "Interpolation",

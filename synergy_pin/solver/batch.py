@@ -32,8 +32,11 @@ class ReachBatch:
     - ``robot``, ``q0`` (nv,) [rad | m];
     - ``rows``: the conditions, :data:`~synergy_pin.tasks.START_ROWS` first;
     - ``values``: (M, R, nv) the posture or velocity each row asks for;
-    - ``q_target``: (M, nv) final postures [rad | m];
-    - ``tasks``: the M task objects (empty when built from bare joint targets).
+    - ``q_target``: (M, nv) final postures [rad | m] (for hand-space tasks: the
+      inverse-kinematics posture the hand-space solve starts from);
+    - ``tasks``: the M task objects (empty when built from bare joint targets);
+    - ``hand``: (M, 3) hand targets [m] of hand reaches, NaN rows for joint reaches;
+    - ``hand_space``: (M,) which tasks interpolate from the hand constraint.
     """
 
     robot: Robot
@@ -43,6 +46,15 @@ class ReachBatch:
     q_target: NDArray[np.float64]
     tasks: tuple[Task, ...] = ()
     _ee_target: NDArray[np.float64] | None = None
+    hand: NDArray[np.float64] | None = None
+    hand_space: NDArray[np.bool_] | None = None
+
+    def __post_init__(self) -> None:
+        M = self.q_target.shape[0]
+        if self.hand is None:
+            object.__setattr__(self, "hand", np.full((M, 3), np.nan))
+        if self.hand_space is None:
+            object.__setattr__(self, "hand_space", np.zeros(M, dtype=bool))
 
     @property
     def size(self) -> int:
@@ -67,9 +79,11 @@ class ReachBatch:
             raise InvalidInputError("goals with different conditions cannot share a batch; group them first")
         start = np.stack([q0, np.zeros(robot.nv)])
         values = np.stack([np.concatenate([start, g.values]) for g in goals])
+        hand = np.stack([np.full(3, np.nan) if g.hand is None else np.asarray(g.hand, dtype=float) for g in goals])
         return cls(
             robot, q0, START_ROWS + rows, values, np.stack([g.q_target for g in goals]),
             tuple(g.task for g in goals), np.stack([g.ee_target for g in goals]),
+            hand, np.array([g.hand_space for g in goals], dtype=bool),
         )
 
     @classmethod
@@ -101,7 +115,9 @@ class ReachBatch:
         else:
             tasks = tuple(self.tasks[int(i)] for i in idx)
         ee = None if self._ee_target is None else self._ee_target[idx]
-        return ReachBatch(self.robot, self.q0, self.rows, self.values[idx], self.q_target[idx], tasks, ee)
+        assert self.hand is not None and self.hand_space is not None
+        return ReachBatch(self.robot, self.q0, self.rows, self.values[idx], self.q_target[idx], tasks, ee,
+                          self.hand[idx], self.hand_space[idx])
 
     # ------------------------------------------------------------------ solver
     def rhs(self) -> NDArray[np.float64]:
@@ -145,12 +161,11 @@ class ReachBatch:
         res = np.concatenate(parts + start, axis=1)
         return np.sqrt(np.einsum("ij,ij->i", res, res))
 
-    def final_velocity(self) -> NDArray[np.float64]:
-        """(M, nv) the velocity asked for at T [rad/s | m/s] (zero for a reach at rest)."""
-        for r, row in enumerate(self.rows):
-            if row == (-1, "v"):
-                return self.values[:, r]
-        return np.zeros_like(self.q_target)
+    @property
+    def is_hand(self) -> NDArray[np.bool_]:
+        """(M,) which tasks are hand reaches."""
+        assert self.hand is not None
+        return ~np.isnan(self.hand[:, 0])
 
 
 def group_goals(goals: Sequence[Goal]) -> list[tuple[list[int], list[Goal]]]:

@@ -1,31 +1,80 @@
-"""The reach solver of one synergy set: the four steps with their factorisations cached."""
+"""The reach solver of one synergy set: the four steps, their variants and their cached factorisations."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 from typing import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..dynamics import simulate
+from ..exceptions import InvalidInputError
+from ..limits import JointLimits, TorqueLimits
 from ..robot import Robot
 from ..tasks import Goal, Task
-from ..tasks.conditions import Row
+from ..tasks.conditions import START_ROWS, Row
 from ..trajectory import Trajectory, trapezoid_weights
 from .batch import ReachBatch, group_goals
-from .kernels import Interpolator, Projector, combine
+from .hand import CRITERIA, hand_metric, solve_hand, solve_hand_batch
+from .interpolation import combine_plan, plan_bounds, within_joint_limits
+from .kernels import Interpolator, Projector, combine, constraint_matrix
+from .projection import TorqueBounds, torque_bounds, within_torque_limits
+from .refine import DEFAULT_TOL, RefineTargets, Refinement, refine
 from .solution import Evaluation, Solution
-from .steps import ForwardCheck, Interpolation, Projection, ideal_torques, interpolate, project, verify
+from .steps import ForwardCheck, Interpolation, Projection, forward_check, ideal_torques, interpolate, project
 
-__all__ = ["ReachSolver", "ReachResult"]
+__all__ = ["ReachSolver", "ReachResult", "SolveOptions", "PLAN_MARGIN"]
+
+#: Margin [rad | m] the constrained plan keeps from each joint limit (at most 5 % of the joint's range).
+PLAN_MARGIN = 0.005
+
+
+@dataclass(frozen=True)
+class SolveOptions:
+    """How to solve reaches.
+
+    - ``verify``: simulate Φβ and measure where it ends (step 4);
+    - ``joint_limits``: keep the plan inside the robot's joint limits (a QP when the
+      free plan leaves them); ``torque_limits``: keep Φβ within the URDF effort limits;
+    - ``refine``: correct β until the simulated reach lands (implies ``verify``),
+      to ``refine_tol`` [m or rad] in at most ``refine_max_iter`` steps;
+    - ``criterion``: how hand-space solves choose among redundant solutions (see
+      :data:`~synergy_pin.solver.hand.CRITERIA`);
+    - ``best_fit``: when a plan cannot meet its conditions within the joint limits,
+      use the plan inside them that meets them best (its err_I says by how much)
+      instead of raising :class:`~synergy_pin.exceptions.JointLimitError`
+      (evaluations over many targets use this).
+    """
+
+    verify: bool = True
+    joint_limits: bool = True
+    torque_limits: bool = True
+    refine: bool = False
+    refine_tol: float = DEFAULT_TOL
+    refine_max_iter: int = 10
+    criterion: str = "norm"
+    best_fit: bool = False
+
+    def __post_init__(self) -> None:
+        if self.criterion not in CRITERIA:
+            raise InvalidInputError(f"criterion {self.criterion!r} is unknown; choose one of {', '.join(CRITERIA)}")
+        if not (self.refine_tol > 0 and np.isfinite(self.refine_tol)):
+            raise InvalidInputError(f"refine_tol must be a finite number > 0, got {self.refine_tol!r}")
+        if isinstance(self.refine_max_iter, bool) or int(self.refine_max_iter) != self.refine_max_iter or self.refine_max_iter < 1:
+            raise InvalidInputError(f"refine_max_iter must be an integer >= 1, got {self.refine_max_iter!r}")
 
 
 @dataclass(frozen=True, eq=False)
 class ReachResult:
-    """The four steps' results for one batch (``forward`` is ``None`` unless verified).
+    """The steps' results for one batch.
 
-    ``within_limits`` (M,): whether each plan stays inside the robot's joint limits.
+    ``forward``: the final simulated reaches (refined when refinement ran; ``None``
+    unless verified); ``open_loop``: the paper's open-loop simulation when
+    refinement replaced it, else ``None``; ``refinement``: its record;
+    ``within_limits`` (M,): whether each plan, and each simulated reach when
+    verified, stays inside the joint limits.
     """
 
     batch: ReachBatch
@@ -33,24 +82,35 @@ class ReachResult:
     projection: Projection
     forward: ForwardCheck | None
     within_limits: NDArray[np.bool_]
+    open_loop: ForwardCheck | None = None
+    refinement: Refinement | None = None
+
+    @property
+    def beta(self) -> NDArray[np.float64]:
+        """(M, K) the synergy combinators actually used (refined when refinement ran)."""
+        return self.refinement.beta if self.refinement is not None else self.projection.beta
 
     def solutions(self, phi: NDArray[np.float64]) -> list[Solution]:
         """One :class:`Solution` per task of the batch."""
         b, interp, proj, fwd = self.batch, self.interpolation, self.projection, self.forward
-        torques = fwd.torques if fwd is not None else combine(proj.beta, phi)
-        t = interp.trajectory.t
+        beta = self.beta
+        torques = fwd.torques if fwd is not None else combine(beta, phi)
         plan = interp.trajectory
+        t = plan.t
+        assert interp.q_final is not None and interp.limits_active is not None
+        ee = b.ee_target
         out = []
         for i in range(b.size):
+            ref = self.refinement
             out.append(
                 Solution(
                     robot=b.robot,
                     task=b.tasks[i] if b.tasks else None,
                     q0=b.q0,
-                    q_target=b.q_target[i].copy(),
-                    ee_target=b.ee_target[i],
+                    q_target=interp.q_final[i].copy(),
+                    ee_target=ee[i],
                     alpha=interp.alpha[i],
-                    beta=proj.beta[i],
+                    beta=beta[i],
                     torques=torques[i],
                     torques_ideal=proj.torques_ideal[i],
                     trajectory=Trajectory(t, plan.q[i : i + 1], plan.v[i : i + 1], plan.a[i : i + 1]),
@@ -60,21 +120,36 @@ class ReachResult:
                     err_forward=None if fwd is None else float(fwd.err_forward[i]),
                     err_forward_ee=None if fwd is None else float(fwd.err_forward_ee[i]),
                     within_limits=bool(self.within_limits[i]),
+                    hand_error=None if fwd is None else float(fwd.hand_error[i]),
+                    hand_speed=None if fwd is None else float(fwd.hand_speed[i]),
+                    refined=ref is not None,
+                    iterations=0 if ref is None else int(ref.iterations[i]),
+                    err_forward_ee_open_loop=(
+                        None if fwd is None else float((self.open_loop or fwd).err_forward_ee[i])
+                    ),
+                    joint_limits_active=bool(interp.limits_active[i]),
+                    torque_limits_active=bool(proj.torque_limited[i]),
+                    torque_saturated=bool(proj.saturated[i]),
+                    hand_space=bool(b.hand_space is not None and b.hand_space[i]),
+                    hand_target=None if not b.is_hand[i] else b.hand[i].copy(),
                 )
             )
         return out
 
 
 class ReachSolver:
-    """The four steps for one set of synergies Φ and responses Θ from rest at ``q0``.
+    """The steps for one set of synergies Φ and responses Θ from rest at ``q0``.
 
-    The constraint factorisation (one per distinct set of interpolation rows)
-    and the projection's SVD are built on first use and reused by every solve.
+    The constraint factorisations (one per distinct set of interpolation rows),
+    the projection's SVD and the limits' rows are built on first use and reused
+    by every solve.
     """
 
     def __init__(self, robot: Robot, phi: NDArray[np.float64], theta: Trajectory, q0: NDArray[np.float64], duration: float) -> None:
         self.robot, self.phi, self.theta, self.q0, self.duration = robot, phi, theta, q0, duration
         self._interpolators: dict[tuple[Row, ...], Interpolator] = {}
+        self._metrics: dict[str, NDArray[np.float64] | None] = {}
+        self._rest: dict[tuple[Row, ...], NDArray[np.float64]] = {}
 
     def interpolator(self, rows: tuple[Row, ...]) -> Interpolator:
         """The factorised conditions ``rows`` on Θ."""
@@ -84,8 +159,30 @@ class ReachSolver:
         return interp
 
     @cached_property
+    def weights(self) -> NDArray[np.float64]:
+        return trapezoid_weights(self.duration, self.theta.n_steps)
+
+    @cached_property
     def projector(self) -> Projector:
-        return Projector.build(self.phi, trapezoid_weights(self.duration, self.theta.n_steps))
+        return Projector.build(self.phi, self.weights)
+
+    @cached_property
+    def plan_limits(self) -> JointLimits:
+        """The robot's joint limits with the plan's margin (at most 5 % of each joint's range)."""
+        lim = self.robot.joint_limits
+        return lim.with_margin(PLAN_MARGIN)
+
+    @cached_property
+    def torque_bounds(self) -> TorqueBounds | None:
+        lim: TorqueLimits = self.robot.torque_limits
+        if lim.is_empty:
+            return None
+        return torque_bounds(self.phi, self.weights, lim, self.theta.t)
+
+    def metric(self, criterion: str) -> NDArray[np.float64] | None:
+        if criterion not in self._metrics:
+            self._metrics[criterion] = hand_metric(criterion, self.theta.q, self.q0, self.phi, self.weights)
+        return self._metrics[criterion]
 
     # ------------------------------------------------------------------ batches
     def batch(self, goals: Sequence[Goal]) -> ReachBatch:
@@ -98,38 +195,172 @@ class ReachSolver:
         return [t.resolve(self.robot, self.q0) for t in tasks]
 
     # ------------------------------------------------------------------- steps
-    def interpolate(self, batch: ReachBatch) -> Interpolation:
-        return interpolate(self.theta, batch, self.interpolator(batch.rows))
+    def interpolate(self, batch: ReachBatch, options: SolveOptions = SolveOptions()) -> Interpolation:
+        """Step 1, within the joint limits (when asked) and in hand space for hand-space tasks."""
+        interpolator = self.interpolator(batch.rows)
+        free = interpolate(self.theta, batch, interpolator)
+        assert batch.hand_space is not None and free.q_final is not None
+        hand_idx = np.flatnonzero(batch.hand_space)
+        limited = np.zeros(batch.size, dtype=bool)
+        if options.joint_limits and not self.plan_limits.is_empty:
+            lo, hi = self.plan_limits.inner_bounds()
+            q = free.trajectory.q
+            limited = ~np.all((q >= lo) & (q <= hi), axis=(1, 2))
+        todo = np.union1d(hand_idx, np.flatnonzero(limited))
+        if todo.size == 0:
+            return free
+        alpha = free.alpha.copy()
+        q_final = free.q_final.copy()
+        active = np.zeros(batch.size, dtype=bool)
+        iters = np.zeros(batch.size, dtype=np.int64)
+        err = free.err_interpolation.copy()
+        rhs = batch.rhs()
+        names = tuple(self.robot.joint_names)
+        limits = self.plan_limits if options.joint_limits else None
+        delta_T = (self.theta.q[:, -1] - self.q0).T
+        if hand_idx.size:
+            C_rest = self._rest_matrix(START_ROWS + ((-1, "v"),))
+            assert batch.hand is not None
+            a_h, miss, it_h = solve_hand_batch(
+                self.robot, self.q0, delta_T, C_rest, batch.hand[hand_idx], alpha[hand_idx],
+                metric=self.metric(options.criterion),
+            )
+            alpha[hand_idx], iters[hand_idx] = a_h, it_h
+            rest = a_h @ C_rest.T
+            err[hand_idx] = np.sqrt(miss**2 + np.sum(rest**2, axis=1))
+            redo = np.zeros(hand_idx.size, dtype=bool)
+            if limits is not None:
+                lo, hi = limits.inner_bounds()
+                plan_q = combine_plan(self.theta, self.q0, a_h).q
+                redo = ~np.all((plan_q >= np.minimum(lo, self.q0)) & (plan_q <= np.maximum(hi, self.q0)), axis=(1, 2))
+            if not options.best_fit:
+                redo |= miss > 1e-9  # the per-task solve raises with the target named
+            for i in hand_idx[redo]:
+                alpha[i], iters[i], active[i], err[i] = self._hand_alpha(batch, i, alpha[i], limits, options)
+            q_final[hand_idx] = self.q0 + alpha[hand_idx] @ delta_T.T
+        if limits is not None:
+            for i in np.flatnonzero(limited & ~batch.hand_space):
+                alpha[i], active[i] = within_joint_limits(
+                    self.theta, self.q0, limits, interpolator, rhs[i], alpha[i], batch.q_target[i], names,
+                    best_fit=options.best_fit,
+                )
+        changed = todo
+        plan = combine_plan(self.theta, self.q0, alpha[changed])
+        tr = free.trajectory
+        q, v, a = tr.q.copy(), tr.v.copy(), tr.a.copy()
+        q[changed], v[changed], a[changed] = plan.q, plan.v, plan.a
+        joint_rows = changed[~batch.hand_space[changed]]
+        if joint_rows.size:
+            err[joint_rows] = batch.take(joint_rows).residuals(q[joint_rows], v[joint_rows])
+        return Interpolation(alpha, Trajectory(tr.t, q, v, a), err, q_final, active, iters)
 
-    def run(self, batch: ReachBatch, *, verify_forward: bool) -> ReachResult:
-        """All four steps (the fourth with ``verify_forward``) for one batch."""
-        interp = self.interpolate(batch)
-        proj = project(self.projector, ideal_torques(self.robot, interp))
-        fwd = verify(self.robot, self.phi, proj.beta, batch, self.duration) if verify_forward else None
-        inside = self.robot.joint_limits.inside(interp.trajectory.q, axis=1)
-        return ReachResult(batch, interp, proj, fwd, inside)
+    def _hand_alpha(
+        self, batch: ReachBatch, i: int, alpha0: NDArray[np.float64], limits: JointLimits | None, options: SolveOptions
+    ) -> tuple[NDArray[np.float64], int, bool, float]:
+        """Hand-space α for task ``i`` of the batch, its iterations, limit activity and err_I [m, rad/s]."""
+        rows = START_ROWS + ((-1, "v"),)
+        C_rest = self._rest_matrix(rows)
+        assert batch.hand is not None
+        # The start may leave the limits; the hand solve then keeps them from its first step.
+        bounds = None if limits is None else plan_bounds(self.theta, self.q0, limits)
+        delta_T = (self.theta.q[:, -1] - self.q0).T
+        sol = solve_hand(
+            self.robot, self.q0, delta_T, C_rest, np.zeros(C_rest.shape[0]), batch.hand[i], alpha0,
+            metric=self.metric(options.criterion), bounds=bounds, best_fit=options.best_fit,
+        )
+        rest = C_rest @ sol.alpha
+        return sol.alpha, sol.iterations, sol.limits_active, float(np.sqrt(sol.hand_error**2 + rest @ rest))
 
-    def solve(self, tasks: Sequence[Task], *, verify_forward: bool = True) -> list[Solution]:
+    def _rest_matrix(self, rows: tuple[Row, ...]) -> NDArray[np.float64]:
+        """The linear conditions ``rows`` on α (the hand-space solve's non-hand conditions)."""
+        if rows not in self._rest:
+            self._rest[rows] = constraint_matrix(self.theta.q, self.theta.v, self.q0, rows)
+        return self._rest[rows]
+
+    def project(self, u_tilde: NDArray[np.float64], options: SolveOptions = SolveOptions()) -> Projection:
+        """Step 3, within the torque limits when asked."""
+        proj = project(self.projector, u_tilde)
+        tb = self.torque_bounds if options.torque_limits else None
+        lim = self.robot.torque_limits
+        saturated = ~lim.inside(u_tilde, axis=1) if not lim.is_empty else np.zeros(u_tilde.shape[0], dtype=bool)
+        if tb is None:
+            return replace(proj, saturated=saturated)
+        over = np.flatnonzero(~lim.inside(combine(proj.beta, self.phi), axis=1))
+        if over.size == 0:
+            return replace(proj, saturated=saturated)
+        beta, err = proj.beta.copy(), proj.err_projection.copy()
+        limited = np.zeros(u_tilde.shape[0], dtype=bool)
+        for i in over:
+            b_i, e_i, act = within_torque_limits(tb, u_tilde[i], beta[i])
+            if act:
+                beta[i], err[i], limited[i] = b_i, e_i, True
+        return Projection(beta, u_tilde, err, limited, saturated)
+
+    def run(self, batch: ReachBatch, options: SolveOptions = SolveOptions()) -> ReachResult:
+        """All steps for one batch, as ``options`` ask."""
+        interp = self.interpolate(batch, options)
+        proj = self.project(ideal_torques(self.robot, interp), options)
+        fwd = None
+        open_loop = None
+        refinement = None
+        assert batch.hand_space is not None and batch.hand is not None
+        hand_goal = np.where(batch.hand_space[:, None], batch.hand, np.nan)
+        if options.verify or options.refine:
+            assert interp.q_final is not None
+            u = combine(proj.beta, self.phi)
+            sim = simulate(self.robot, u, self.q0, self.duration)
+            fwd = forward_check(self.robot, sim, u, interp.q_final, hand_goal if batch.hand_space.any() else None)
+        if options.refine:
+            assert fwd is not None and interp.q_final is not None
+            targets = RefineTargets.build(self.robot, interp.q_final, batch.hand)
+            refinement = refine(
+                self.robot, self.phi, self.q0, self.duration, proj.beta, fwd.trajectory, targets,
+                torque=self.torque_bounds if options.torque_limits else None,
+                joint_limits=self.robot.joint_limits if options.joint_limits else None,
+                tol=options.refine_tol, max_iter=options.refine_max_iter,
+            )
+            open_loop = fwd
+            hand_all = np.where(batch.is_hand[:, None], batch.hand, np.nan)
+            fwd = forward_check(self.robot, refinement.forward, combine(refinement.beta, self.phi), interp.q_final, hand_all)
+        lim = self.robot.joint_limits
+        inside = lim.inside(interp.trajectory.q, axis=1)
+        if fwd is not None:
+            inside = inside & lim.inside(fwd.trajectory.q, axis=1)
+        return ReachResult(batch, interp, proj, fwd, inside, open_loop, refinement)
+
+    def solve(self, tasks: Sequence[Task], options: SolveOptions = SolveOptions()) -> list[Solution]:
         """Solutions in the order of ``tasks``; tasks with different conditions run as separate batches."""
         goals = self.goals(tasks)
         out: list[Solution | None] = [None] * len(goals)
         for idx, group in group_goals(goals):
-            sols = self.run(self.batch(group), verify_forward=verify_forward).solutions(self.phi)
+            sols = self.run(self.batch(group), options).solutions(self.phi)
             for i, s in zip(idx, sols):
                 out[i] = s
         return [s for s in out if s is not None]
 
-    def evaluate(self, q_targets: NDArray[np.float64], *, verify_forward: bool = False, chunk: int = 512) -> Evaluation:
+    def evaluate(self, q_targets: NDArray[np.float64], options: SolveOptions = SolveOptions(verify=False, best_fit=True), *, chunk: int = 512) -> Evaluation:
         """Errors only, for many joint targets (M, nv), in batches of ``chunk``."""
-        batch = self.joint_batch(q_targets)
-        parts: dict[str, list[NDArray[np.float64]]] = {"i": [], "p": [], "f": [], "e": []}
+        return self._evaluate(self.joint_batch(q_targets), options, chunk)
+
+    def evaluate_tasks(self, tasks: Sequence[Task], options: SolveOptions = SolveOptions(verify=False, best_fit=True), *, chunk: int = 512) -> Evaluation:
+        """Errors only, for many tasks (hand targets in hand space, ...), in batches of ``chunk``."""
+        goals = self.goals(tasks)
+        groups = group_goals(goals)
+        if len(groups) != 1:
+            raise InvalidInputError("evaluate_tasks needs tasks of one kind (the same conditions)")
+        return self._evaluate(self.batch(goals), options, chunk)
+
+    def _evaluate(self, batch: ReachBatch, options: SolveOptions, chunk: int) -> Evaluation:
+        parts: dict[str, list[NDArray[np.float64]]] = {"i": [], "p": [], "f": [], "e": [], "h": [], "s": []}
         for s in range(0, batch.size, chunk):
-            res = self.run(batch.take(slice(s, s + chunk)), verify_forward=verify_forward)
+            res = self.run(batch.take(slice(s, s + chunk)), options)
             parts["i"].append(res.interpolation.err_interpolation)
             parts["p"].append(res.projection.err_projection)
             if res.forward is not None:
                 parts["f"].append(res.forward.err_forward)
                 parts["e"].append(res.forward.err_forward_ee)
+                parts["h"].append(res.forward.hand_error)
+                parts["s"].append(res.forward.hand_speed)
         cat = {k: np.concatenate(v) if v else None for k, v in parts.items()}
         assert cat["i"] is not None and cat["p"] is not None
-        return Evaluation(cat["i"], cat["p"], cat["f"], cat["e"])
+        return Evaluation(cat["i"], cat["p"], cat["f"], cat["e"], cat["h"], cat["s"])

@@ -29,8 +29,21 @@ class Solution:
     - ``forward``: the simulated response to Φβ (1 signal), ``None`` if not verified;
     - ``err_interpolation`` [rad, rad/s], ``err_projection`` [N·m·s^½],
       ``err_forward`` [rad, rad/s] and ``err_forward_ee`` [m, m/s], the errors
-      of the paper (the last two ``None`` when ``verify=False``);
-    - ``within_limits``: whether the plan stays inside the joint limits.
+      of the paper (the last two ``None`` when ``verify=False``; after
+      refinement, those of the refined reach);
+    - ``within_limits``: whether the plan, and the simulated reach when verified,
+      stay inside the joint limits;
+    - ``hand_error`` [m] and ``hand_speed`` [m/s]: where the simulated hand ends,
+      the two parts of ``err_forward_ee``;
+    - ``refined``, ``iterations``: whether forward refinement ran, and its steps;
+      ``err_forward_ee_open_loop``: the paper's open-loop err_forward_ee;
+    - ``joint_limits_active`` / ``torque_limits_active``: whether the joint limits
+      shaped the plan / the torque limits bound β; ``torque_saturated``: whether the
+      ideal torque ũ itself exceeds the effort limits;
+    - ``hand_space``: whether the plan was solved from the hand constraint;
+      ``hand_target``: (3,) [m] the requested hand position of a hand reach (``None``
+      for a joint reach). A hand reach solved through a posture, and not refined,
+      is measured at that posture's hand (``ee_target``), as in the paper.
 
     :meth:`residuals` recomputes every error from the arrays, so a solution can
     be checked without trusting the solver that made it.
@@ -52,6 +65,16 @@ class Solution:
     err_forward: float | None
     err_forward_ee: float | None
     within_limits: bool
+    hand_error: float | None = None
+    hand_speed: float | None = None
+    refined: bool = False
+    iterations: int = 0
+    err_forward_ee_open_loop: float | None = None
+    joint_limits_active: bool = False
+    torque_limits_active: bool = False
+    torque_saturated: bool = False
+    hand_space: bool = False
+    hand_target: NDArray[np.float64] | None = None
 
     @property
     def n_synergies(self) -> int:
@@ -74,7 +97,11 @@ class Solution:
         """
         r = self.robot
         plan = self.trajectory
-        parts = [r.difference(self.q_target, plan.q[0, -1]), plan.v[0, -1], plan.q[0, 0] - self.q0, plan.v[0, 0]]
+        if self.hand_space and self.hand_target is not None:
+            miss = (self.hand_target - ee_positions(r, plan.q[0, -1]))[list(r.task_axes)]
+        else:
+            miss = r.difference(self.q_target, plan.q[0, -1])
+        parts = [miss, plan.v[0, -1], plan.q[0, 0] - self.q0, plan.v[0, 0]]
         err_i = float(np.linalg.norm(np.concatenate(parts)))
         w = trapezoid_weights(plan.duration, plan.n_steps)
         diff = self.torques_ideal - self.torques
@@ -84,7 +111,9 @@ class Solution:
         if self.forward is not None:
             qT, vT = self.forward.q[0, -1], self.forward.v[0, -1]
             out["err_forward"] = float(np.sqrt(np.sum(r.difference(qT, self.q_target) ** 2) + np.sum(vT**2)))
-            dp = ee_positions(r, qT) - ee_positions(r, self.q_target)
+            by_hand = self.hand_target is not None and (self.hand_space or self.refined)
+            goal = self.hand_target if by_hand else ee_positions(r, self.q_target)
+            dp = ee_positions(r, qT) - goal
             out["err_forward_ee"] = float(np.sqrt(np.sum(dp**2) + np.sum(ee_velocities(r, qT, vT) ** 2)))
         return out
 
@@ -93,8 +122,17 @@ class Solution:
         return {
             "q_target": self.q_target.tolist(),
             "ee_target": self.ee_target.tolist(),
+            "hand_target": None if self.hand_target is None else self.hand_target.tolist(),
             **self.errors(),
+            "hand_error": self.hand_error,
+            "hand_speed": self.hand_speed,
             "within_limits": self.within_limits,
+            "refined": self.refined,
+            "iterations": self.iterations,
+            "err_forward_ee_open_loop": self.err_forward_ee_open_loop,
+            "limits_active": {"joint": self.joint_limits_active, "torque": self.torque_limits_active},
+            "torque_saturated": self.torque_saturated,
+            "hand_space": self.hand_space,
             "n_synergies": self.n_synergies,
             "a": self.alpha.tolist(),
             "b": self.beta.tolist(),
@@ -109,10 +147,14 @@ class Evaluation:
     err_projection: NDArray[np.float64]
     err_forward: NDArray[np.float64] | None = None
     err_forward_ee: NDArray[np.float64] | None = None
+    hand_error: NDArray[np.float64] | None = None
+    hand_speed: NDArray[np.float64] | None = None
 
     def as_dict(self) -> dict[str, NDArray[np.float64]]:
         """The errors that were computed, keyed by name."""
         out = {"err_interpolation": self.err_interpolation, "err_projection": self.err_projection}
-        if self.err_forward is not None and self.err_forward_ee is not None:
-            out.update(err_forward=self.err_forward, err_forward_ee=self.err_forward_ee)
+        for key in ("err_forward", "err_forward_ee", "hand_error", "hand_speed"):
+            value = getattr(self, key)
+            if value is not None:
+                out[key] = value
         return out

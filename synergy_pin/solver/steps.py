@@ -2,15 +2,18 @@
 
 1. :func:`interpolate`: combinators α (M, K) so that the responses' mix
    ``q(t) = q0 + Σ α_k (θ_k(t) − q0)`` meets the batch's conditions
-   (minimum-norm least squares), with exact derivatives;
+   (minimum-norm least squares), with exact derivatives. Its variants within
+   the joint limits and in hand space are in :mod:`.interpolation` and :mod:`.hand`;
 2. :func:`ideal_torques`: ``ũ = D(q, q̇, q̈)`` of that interpolant (RNEA);
-3. :func:`project`: β = Φ⁺ũ in the L2([0, T]) norm, and err_P;
-4. :func:`verify`: simulate Φβ and measure where it ends.
+3. :func:`project`: β = Φ⁺ũ in the L2([0, T]) norm, and err_P (within the
+   torque limits: :mod:`.projection`);
+4. :func:`verify`: simulate Φβ and measure where it ends (then, optionally,
+   :mod:`.refine` corrects β until it lands).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,42 +33,76 @@ __all__ = [
     "ideal_torques",
     "project",
     "verify",
+    "forward_check",
 ]
 
 
 @dataclass(frozen=True, eq=False)
 class Interpolation:
-    """Step 1's result: ``alpha`` (M, K); ``trajectory`` (M signals) with exact
-    derivatives; ``err_interpolation`` (M,) [rad, rad/s] how far it misses the conditions."""
+    """Step 1's result for M tasks.
+
+    - ``alpha``: (M, K); ``trajectory``: the plans (M signals) with exact derivatives;
+    - ``err_interpolation``: (M,) [rad, rad/s] how far the plans miss the conditions
+      (for hand-space tasks: [m, rad/s], the hand miss at T);
+    - ``q_final``: (M, nv) each plan's final posture [rad | m];
+    - ``limits_active``: (M,) whether the joint limits shaped the plan;
+    - ``hand_iterations``: (M,) Gauss–Newton steps of the hand-space solve (0 otherwise).
+    """
 
     alpha: NDArray[np.float64]
     trajectory: Trajectory
     err_interpolation: NDArray[np.float64]
+    q_final: NDArray[np.float64] | None = None
+    limits_active: NDArray[np.bool_] | None = None
+    hand_iterations: NDArray[np.int64] | None = None
+
+    def __post_init__(self) -> None:
+        M = self.alpha.shape[0]
+        if self.q_final is None:
+            object.__setattr__(self, "q_final", self.trajectory.q[:, -1].copy())
+        if self.limits_active is None:
+            object.__setattr__(self, "limits_active", np.zeros(M, dtype=bool))
+        if self.hand_iterations is None:
+            object.__setattr__(self, "hand_iterations", np.zeros(M, dtype=np.int64))
 
 
 @dataclass(frozen=True, eq=False)
 class Projection:
     """Step 3's result: ``beta`` (M, K); ``torques_ideal`` (M, N+1, nv) [N·m] the
-    torque ũ it approximates; ``err_projection`` (M,) [N·m·s^½] = sqrt(∫‖ũ − Φβ‖² dt)."""
+    torque ũ it approximates; ``err_projection`` (M,) [N·m·s^½] = sqrt(∫‖ũ − Φβ‖² dt);
+    ``torque_limited``: (M,) whether the torque limits bound β; ``saturated``: (M,)
+    whether ũ itself exceeds them (no mix within the limits can follow the plan)."""
 
     beta: NDArray[np.float64]
     torques_ideal: NDArray[np.float64]
     err_projection: NDArray[np.float64]
+    torque_limited: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    saturated: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+
+    def __post_init__(self) -> None:
+        M = self.beta.shape[0]
+        if self.torque_limited.shape != (M,):
+            object.__setattr__(self, "torque_limited", np.zeros(M, dtype=bool))
+        if self.saturated.shape != (M,):
+            object.__setattr__(self, "saturated", np.zeros(M, dtype=bool))
 
 
 @dataclass(frozen=True, eq=False)
 class ForwardCheck:
     """Step 4's result: the simulated response to Φβ (M signals) and its final errors.
 
-    ``err_forward`` (M,) [rad, rad/s]: final joint posture and velocity against
-    the target; ``err_forward_ee`` (M,) [m, m/s]: final hand position and speed;
-    ``torques`` (M, N+1, nv) [N·m]: Φβ.
+    - ``err_forward`` (M,) [rad, rad/s]: final joint posture and velocity against the plan's end;
+    - ``err_forward_ee`` (M,) [m, m/s]: final hand position and speed combined (the paper's);
+    - ``hand_error`` (M,) [m]: how far the hand ends from the target; ``hand_speed`` (M,) [m/s];
+    - ``torques`` (M, N+1, nv) [N·m]: Φβ.
     """
 
     trajectory: Trajectory
     torques: NDArray[np.float64]
     err_forward: NDArray[np.float64]
     err_forward_ee: NDArray[np.float64]
+    hand_error: NDArray[np.float64]
+    hand_speed: NDArray[np.float64]
 
 
 def interpolate(responses: Trajectory, batch: ReachBatch, interpolator: Interpolator) -> Interpolation:
@@ -78,7 +115,7 @@ def interpolate(responses: Trajectory, batch: ReachBatch, interpolator: Interpol
     q = combine_about(alpha, responses.q, batch.q0)
     v = combine(alpha, responses.v)
     a = combine(alpha, responses.a)
-    return Interpolation(alpha, Trajectory(responses.t, q, v, a), batch.residuals(q, v))
+    return Interpolation(alpha, Trajectory(responses.t, q, v, a), batch.residuals(q, v), batch.q_target.copy())
 
 
 def ideal_torques(robot: Robot, interpolation: Interpolation) -> NDArray[np.float64]:
@@ -93,15 +130,37 @@ def project(projector: Projector, torques_ideal: NDArray[np.float64]) -> Project
     return Projection(beta, torques_ideal, err)
 
 
-def verify(robot: Robot, phi: NDArray[np.float64], beta: NDArray[np.float64], batch: ReachBatch, duration: float) -> ForwardCheck:
-    """Step 4: forward-simulate Φβ (all M in lockstep) from rest at q0 and measure the final errors."""
-    u = combine(beta, phi)
-    fwd = simulate(robot, u, batch.q0, duration)
+def forward_check(
+    robot: Robot, fwd: Trajectory, torques: NDArray[np.float64], q_target: NDArray[np.float64], hand: NDArray[np.float64] | None = None
+) -> ForwardCheck:
+    """The final errors of simulated reaches ``fwd`` (M signals) against ``q_target`` (M, nv).
+
+    ``hand`` (M, 3): hand targets [m] (NaN rows: the hand of ``q_target``).
+    """
     qT, vT = fwd.q[:, -1], fwd.v[:, -1]
-    qt = batch.q_target
-    err_f = np.sqrt(np.sum(robot.difference(qT, qt) ** 2, 1) + np.sum(vT**2, 1))
-    p_goal = ee_positions(robot, qt)
+    err_f = np.sqrt(np.sum(robot.difference(qT, q_target) ** 2, 1) + np.sum(vT**2, 1))
+    p_goal = ee_positions(robot, q_target)
+    if hand is not None:
+        p_goal = np.where(np.isnan(hand[:, :1]), p_goal, hand)
     p_end = ee_positions(robot, qT)
     pd_end = ee_velocities(robot, qT, vT)
-    err_ee = np.sqrt(np.sum((p_end - p_goal) ** 2, 1) + np.sum(pd_end**2, 1))
-    return ForwardCheck(fwd, u, err_f, err_ee)
+    miss = np.sum((p_end - p_goal) ** 2, 1)
+    speed = np.sum(pd_end**2, 1)
+    return ForwardCheck(fwd, torques, err_f, np.sqrt(miss + speed), np.sqrt(miss), np.sqrt(speed))
+
+
+def verify(
+    robot: Robot,
+    phi: NDArray[np.float64],
+    beta: NDArray[np.float64],
+    batch: ReachBatch,
+    duration: float,
+    q_target: NDArray[np.float64] | None = None,
+) -> ForwardCheck:
+    """Step 4: forward-simulate Φβ (all M in lockstep) from rest at q0 and measure the final errors.
+
+    ``q_target`` (M, nv): the postures the plans end in (default: the batch's targets).
+    """
+    u = combine(beta, phi)
+    fwd = simulate(robot, u, batch.q0, duration)
+    return forward_check(robot, fwd, u, batch.q_target if q_target is None else q_target)

@@ -11,6 +11,6 @@ from __future__ import annotations
 from .base import Goal, Task
 from .conditions import POINT_TO_POINT, START_ROWS, Row
 from .reach import HandReach, JointReach
-from .sets import circle_targets
+from .sets import circle_targets, reach_targets
 
-__all__ = ["Task", "Goal", "JointReach", "HandReach", "circle_targets", "Row", "START_ROWS", "POINT_TO_POINT"]
+__all__ = ["Task", "Goal", "JointReach", "HandReach", "circle_targets", "reach_targets", "Row", "START_ROWS", "POINT_TO_POINT"]

@@ -31,8 +31,13 @@ class Goal:
     - ``rows``: the task's conditions (the start, at rest at q0, is implied);
     - ``values``: (len(rows), nv) the posture [rad | m] or velocity [rad/s | m/s]
       each row asks for;
-    - ``q_target``: (nv,) the final posture [rad | m];
-    - ``ee_target``: (3,) the final hand position [m].
+    - ``q_target``: (nv,) the final posture [rad | m] (for a hand reach solved in
+      hand space: the inverse-kinematics posture the solve starts from);
+    - ``ee_target``: (3,) the final hand position [m];
+    - ``hand``: (3,) the hand target [m] of a hand reach, else ``None``: refinement
+      then lands the hand, not a posture;
+    - ``hand_space``: solve the interpolation from the hand constraint itself
+      (see :mod:`synergy_pin.solver.hand`) rather than through ``q_target``.
     """
 
     task: "Task"
@@ -40,6 +45,8 @@ class Goal:
     values: NDArray[np.float64]
     q_target: NDArray[np.float64]
     ee_target: NDArray[np.float64]
+    hand: NDArray[np.float64] | None = None
+    hand_space: bool = False
 
 
 class Task(ABC):

@@ -7,14 +7,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..exceptions import JointLimitError
+from ..exceptions import InvalidInputError, JointLimitError
 from ..kinematics import ee_positions, inverse_kinematics, task_target
 from ..robot import Robot
 from ..validation import as_float_array
 from .base import Goal, Task
 from .conditions import Row
 
-__all__ = ["JointReach", "HandReach", "REACH_ROWS", "check_joint_target"]
+__all__ = ["JointReach", "HandReach", "REACH_ROWS", "HAND_MODES", "check_joint_target"]
 
 #: At the target posture, at rest, at T.
 REACH_ROWS: tuple[Row, ...] = ((-1, "q"), (-1, "v"))
@@ -34,9 +34,16 @@ def check_joint_target(robot: Robot, q_target: NDArray[np.float64], index: int |
     )
 
 
-def _reach_goal(task: Task, robot: Robot, q_target: NDArray[np.float64], ee: NDArray[np.float64] | None = None) -> Goal:
+def _reach_goal(
+    task: Task, robot: Robot, q_target: NDArray[np.float64], hand: NDArray[np.float64] | None = None, hand_space: bool = False
+) -> Goal:
     values = np.stack([q_target, np.zeros(robot.nv)])
-    return Goal(task, REACH_ROWS, values, q_target, ee_positions(robot, q_target) if ee is None else ee)
+    ee = ee_positions(robot, q_target) if hand is None or not hand_space else hand
+    return Goal(task, REACH_ROWS, values, q_target, ee, hand, hand_space)
+
+
+#: How a hand reach is interpolated: see :class:`HandReach`.
+HAND_MODES = ("auto", "hand", "posture")
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,15 +66,30 @@ class HandReach(Task):
     """Bring the end effector to ``p_target`` [m] at T, at rest.
 
     ``p_target``: (3,) world point, or the arm's task coordinates for a planar
-    arm (e.g. ``(x, y)``). The target is turned into a joint posture by damped
-    least-squares inverse kinematics from ``q0``
-    (:func:`~synergy_pin.kinematics.inverse_kinematics`); the posture must lie
-    within the joint limits.
+    arm (e.g. ``(x, y)``).
+
+    ``mode`` says how the interpolation meets it:
+
+    - ``"posture"``: the target is first turned into a joint posture by damped
+      least-squares inverse kinematics from ``q0``
+      (:func:`~synergy_pin.kinematics.inverse_kinematics`), which the responses
+      then reach (the paper's joint-space solve);
+    - ``"hand"``: the combinators are found from the hand constraint itself
+      (:mod:`synergy_pin.solver.hand`), so on a redundant arm the synergies,
+      not the IK heuristic, choose the final posture;
+    - ``"auto"`` (default): ``"hand"`` on arms that are redundant for their task
+      axes, ``"posture"`` otherwise (there both give the same reach, one
+      posture per hand target).
     """
 
     p_target: ArrayLike
+    mode: str = "auto"
 
     def resolve(self, robot: Robot, q0: NDArray[np.float64]) -> Goal:
+        if self.mode not in HAND_MODES:
+            raise InvalidInputError(f"HandReach mode {self.mode!r} is unknown; choose one of {', '.join(HAND_MODES)}")
         p = task_target(robot, self.p_target)
         qt = inverse_kinematics(robot, p, q_init=q0)
-        return _reach_goal(self, robot, qt)
+        redundant = robot.nv > len(robot.task_axes)
+        hand_space = self.mode == "hand" or (self.mode == "auto" and redundant)
+        return _reach_goal(self, robot, qt, p, hand_space)

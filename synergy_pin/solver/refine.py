@@ -1,0 +1,288 @@
+"""Forward refinement: correct β until the simulated reach lands.
+
+The paper's four steps are open loop: the synergy mix Φβ only approximates
+the ideal torque ũ, so the simulated arm ends near, not at, the target. The
+paper suggests that existing solutions "could be modified by means of a
+gradient descent"; refinement does that with the controller's own forward
+model. It practises the reach in simulation and corrects β by damped
+Gauss–Newton (Levenberg–Marquardt) on the landing residual
+
+- hand reach: ``r = [p(T) − p*, ℓ q̇(T)]`` [m] (ℓ: the hand Jacobian's norm at
+  the target, so ‖ℓ q̇‖ bounds the hand speed and the arm ends at rest);
+- joint reach: ``r = [q(T) ⊖ q_T, q̇(T)]`` [rad, rad/s].
+
+Each step solves ``min ‖r + S δ‖² + λ δᵀGδ`` (G: the synergies' Gram matrix,
+so the correction is small in torque) as a QP that keeps the torque limits
+on Φ(β + δ) and the joint limits on the linearised simulated path. The
+sensitivities S = ∂x(T)/∂β come from one batched simulation of the K
+perturbed mixes per task (finite differences: all tasks and directions in
+lockstep), or from the variational equations along the trajectory with
+Pinocchio's ``computeABADerivatives`` (:func:`variational_sensitivities`,
+kept for comparison; ``scripts/benchmark.py`` times both). The best iterate
+is kept, so a refined reach is never worse than the open-loop one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from ..dynamics import simulate
+from ..kinematics import ee_jacobians, ee_positions
+from ..limits import JointLimits
+from ..robot import Robot
+from ..trajectory import Trajectory, midpoint_samples
+from .bounds import SampledBounds
+from .kernels import combine
+from .projection import TorqueBounds
+
+__all__ = ["Refinement", "RefineTargets", "refine", "variational_sensitivities", "DEFAULT_TOL"]
+
+#: Default landing tolerance on ‖r‖: 1 µm at the hand (the requirement is 0.1 mm).
+DEFAULT_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class RefineTargets:
+    """What each of M reaches must land on.
+
+    ``q_target``: (M, nv) final postures (joint reaches); ``hand``: (M, 3) hand
+    targets [m], NaN rows for joint reaches; ``scale``: (M,) ℓ [m·s/rad] weighting
+    the final joint velocity of hand reaches.
+    """
+
+    q_target: NDArray[np.float64]
+    hand: NDArray[np.float64]
+    scale: NDArray[np.float64]
+
+    @classmethod
+    def build(cls, robot: Robot, q_target: NDArray[np.float64], hand: NDArray[np.float64]) -> "RefineTargets":
+        J = ee_jacobians(robot, q_target)[:, list(robot.task_axes)]
+        scale = np.linalg.norm(J, ord=2, axis=(1, 2))
+        return cls(q_target, hand, np.where(np.isnan(hand[:, 0]), 1.0, scale))
+
+    def residual(self, robot: Robot, qT: NDArray[np.float64], vT: NDArray[np.float64], idx: NDArray[np.intp]) -> NDArray[np.float64]:
+        """Residuals (len(idx), max(3 + nv, 2 nv)) of final states ``qT``, ``vT`` (len(idx), nv).
+
+        Hand reaches fill ``3 + nv`` entries, joint reaches ``2 nv``; the rest is
+        zero, so every residual of a robot has the same width.
+        """
+        nv = robot.nv
+        out = np.zeros((len(idx), max(3 + nv, 2 * nv)))
+        hand = ~np.isnan(self.hand[idx, 0])
+        if np.any(~hand):
+            j = np.flatnonzero(~hand)
+            out[j, :nv] = robot.difference(qT[j], self.q_target[idx[j]])
+            out[j, nv : 2 * nv] = vT[j]
+        if np.any(hand):
+            j = np.flatnonzero(hand)
+            out[j, :3] = ee_positions(robot, qT[j]) - self.hand[idx[j]]
+            out[j, 3 : 3 + nv] = self.scale[idx[j], None] * vT[j]
+        return out
+
+
+@dataclass(frozen=True)
+class Refinement:
+    """Refined mixes and their simulation.
+
+    ``beta``: (M, K); ``forward``: the simulated reaches (M signals); ``iterations``:
+    (M,) Gauss–Newton steps taken; ``residual``: (M,) final ‖r‖; ``residual_open_loop``:
+    (M,) ‖r‖ of the starting β; ``converged``: (M,) ‖r‖ ≤ tol.
+    """
+
+    beta: NDArray[np.float64]
+    forward: Trajectory
+    iterations: NDArray[np.int64]
+    residual: NDArray[np.float64]
+    residual_open_loop: NDArray[np.float64]
+    converged: NDArray[np.bool_]
+
+
+def _fd_steps(phi: NDArray[np.float64], beta: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Finite-difference steps (M, K): each moves the torque by ~1e-6 of its peak."""
+    peak_phi = np.max(np.abs(phi), axis=(1, 2))  # (K,)
+    u = combine(beta, phi)
+    peak_u = np.max(np.abs(u), axis=(1, 2))  # (M,)
+    scale = np.maximum(peak_u, 1e-3 * float(peak_phi.max()))
+    return 1e-6 * scale[:, None] / np.maximum(peak_phi, 1e-300)[None, :]
+
+
+def refine(
+    robot: Robot,
+    phi: NDArray[np.float64],
+    q0: NDArray[np.float64],
+    duration: float,
+    beta0: NDArray[np.float64],
+    forward0: Trajectory,
+    targets: RefineTargets,
+    *,
+    torque: TorqueBounds | None,
+    joint_limits: JointLimits | None,
+    tol: float = DEFAULT_TOL,
+    max_iter: int = 8,
+) -> Refinement:
+    """Refine M mixes ``beta0`` (M, K) whose open-loop simulation is ``forward0``.
+
+    ``torque``: bounds on Φβ (``None``: unbounded); ``joint_limits``: bounds on the
+    simulated path (``None``: unbounded). Returns the best iterate of each reach.
+    """
+    M, K = beta0.shape
+    nv = robot.nv
+    gram = _gram(phi, duration)
+    all_idx = np.arange(M)
+    beta = beta0.copy()
+    traj_q, traj_v, traj_a = forward0.q.copy(), forward0.v.copy(), forward0.a.copy()
+    r = targets.residual(robot, traj_q[:, -1], traj_v[:, -1], all_idx)
+    rn = np.linalg.norm(r, axis=1)
+    r_open = rn.copy()
+    iters = np.zeros(M, dtype=np.int64)
+    lam = np.full(M, np.nan)
+    S_cache: dict[int, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
+    need_jac = np.ones(M, dtype=bool)
+    for _ in range(max_iter):
+        active = np.flatnonzero(rn > tol)
+        if active.size == 0:
+            break
+        # One batched simulation: for every active reach, the K perturbed mixes of its current β
+        # (when its Jacobian is stale) and, from the second round on, the candidate step.
+        jac_idx = active[need_jac[active]]
+        if jac_idx.size:
+            eps = _fd_steps(phi, beta[jac_idx])
+            pert = beta[jac_idx][:, None, :] + eps[:, :, None] * np.eye(K)[None]
+            sim = simulate(robot, combine(pert.reshape(-1, K), phi), q0, duration)
+            fq = sim.q.reshape(jac_idx.size, K, *sim.q.shape[1:])
+            fv = sim.v.reshape(jac_idx.size, K, *sim.v.shape[1:])
+            for row, i in enumerate(jac_idx):
+                ri = targets.residual(robot, fq[row, :, -1], fv[row, :, -1], np.full(K, i))
+                Jr = (ri - r[i][None, :]).T / eps[row][None, :]  # (R, K)
+                Sq = (fq[row] - traj_q[i][None]) / eps[row][:, None, None]  # (K, N+1, nv)
+                S_cache[int(i)] = (Jr, np.ascontiguousarray(Sq.transpose(1, 2, 0)))
+                need_jac[i] = False
+        cand = np.empty((active.size, K))
+        for row, i in enumerate(active):
+            Jr, Sq = S_cache[int(i)]
+            if np.isnan(lam[i]):
+                lam[i] = 1e-6 * np.trace(Jr.T @ Jr) / max(np.trace(gram), 1e-300)
+            cand[row] = beta[i] + _lm_step(Jr, r[i], gram, lam[i], beta[i], phi, torque, Sq, traj_q[i], joint_limits, duration)
+        sim = simulate(robot, combine(cand, phi), q0, duration)
+        rc = targets.residual(robot, sim.q[:, -1], sim.v[:, -1], active)
+        rcn = np.linalg.norm(rc, axis=1)
+        for row, i in enumerate(active):
+            iters[i] += 1
+            ok_limits = joint_limits is None or _excess(joint_limits, sim.q[row]) <= _excess(joint_limits, traj_q[i]) + 1e-12
+            if rcn[row] < rn[i] and ok_limits:
+                beta[i], rn[i], r[i] = cand[row], rcn[row], rc[row]
+                traj_q[i], traj_v[i], traj_a[i] = sim.q[row], sim.v[row], sim.a[row]
+                lam[i] /= 3.0
+                need_jac[i] = True
+            else:
+                lam[i] *= 10.0
+    t = forward0.t
+    return Refinement(beta, Trajectory(t, traj_q, traj_v, traj_a), iters, rn, r_open, rn <= tol)
+
+
+def _excess(limits: JointLimits, q: NDArray[np.float64]) -> float:
+    """How far [rad | m] a path (N+1, nv) goes beyond the limits (0 when inside)."""
+    with np.errstate(invalid="ignore"):
+        return float(max(0.0, np.max(limits.lower - q), np.max(q - limits.upper)))
+
+
+def _gram(phi: NDArray[np.float64], duration: float) -> NDArray[np.float64]:
+    K, n1, _ = phi.shape
+    w = np.full(n1, duration / (n1 - 1))
+    w[[0, -1]] *= 0.5
+    A = (phi * np.sqrt(w)[None, :, None]).reshape(K, -1)
+    return A @ A.T + 1e-12 * np.eye(K) * max(float(np.trace(A @ A.T)) / K, 1e-300)
+
+
+def _lm_step(
+    Jr: NDArray[np.float64],
+    r: NDArray[np.float64],
+    gram: NDArray[np.float64],
+    lam: float,
+    beta: NDArray[np.float64],
+    phi: NDArray[np.float64],
+    torque: TorqueBounds | None,
+    Sq: NDArray[np.float64],
+    q_sim: NDArray[np.float64],
+    joint_limits: JointLimits | None,
+    duration: float,
+) -> NDArray[np.float64]:
+    """δβ of one damped Gauss–Newton step, inside the torque and (linearised) joint limits."""
+    P = Jr.T @ Jr + lam * gram
+    q = Jr.T @ r
+    free = np.linalg.solve(P, -q)
+    parts_R, parts_c, parts_lo, parts_hi = [], [], [], []
+    n1, nv = q_sim.shape
+    if torque is not None:
+        R = torque.bounds.R
+        parts_R.append(R)
+        parts_c.append(np.einsum("snk,k->sn", R, beta))
+        parts_lo.append(np.broadcast_to(torque.bounds.lo, (n1, nv)))
+        parts_hi.append(np.broadcast_to(torque.bounds.hi, (n1, nv)))
+    if joint_limits is not None and not joint_limits.is_empty:
+        parts_R.append(Sq)
+        parts_c.append(q_sim)
+        parts_lo.append(np.broadcast_to(np.minimum(joint_limits.lower, q_sim.min(axis=0)), (n1, nv)))
+        parts_hi.append(np.broadcast_to(np.maximum(joint_limits.upper, q_sim.max(axis=0)), (n1, nv)))
+    if not parts_R:
+        return free
+    t = np.linspace(0.0, duration, n1)
+    bounds = SampledBounds(
+        np.concatenate(parts_R), np.concatenate(parts_c), np.concatenate(parts_lo), np.concatenate(parts_hi),
+        np.concatenate([t] * len(parts_R)),
+    )
+    if bounds.worst(free) is None:
+        return free
+    res = bounds.solve(P, q, None, None, free)
+    return res.x if res.x is not None else free
+
+
+def variational_sensitivities(
+    robot: Robot, phi: NDArray[np.float64], beta: NDArray[np.float64], q0: NDArray[np.float64], duration: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """∂q(T)/∂β and ∂q̇(T)/∂β, each (nv, K), by forward-mode differentiation of the RK4 integrator.
+
+    The K tangent directions ride along the nominal trajectory of ``Φβ``
+    through the same RK4 stages, with the stage Jacobians of ABA from
+    ``pin.computeABADerivatives`` (∂q̈/∂q, ∂q̈/∂q̇, M⁻¹) and the URDF damping.
+    This is the variational-equation alternative to finite differences; one
+    reach at a time.
+    """
+    model, data = robot.model, robot.model.createData()
+    K, n1, nv = phi.shape
+    h = duration / (n1 - 1)
+    u = combine(beta[None], phi)[0]
+    um = midpoint_samples(u)
+    phim = midpoint_samples(phi, axis=1)
+    B = robot.damping
+
+    def f(q: NDArray[np.float64], v: NDArray[np.float64], tau: NDArray[np.float64], dq: NDArray[np.float64], dv: NDArray[np.float64], dtau: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        q_pin = robot.to_pinocchio(q)
+        pin.computeABADerivatives(model, data, q_pin, v, tau - B * v)
+        Aq, Av = np.array(data.ddq_dq), np.array(data.ddq_dv)
+        Minv = np.array(data.Minv)
+        Minv = np.triu(Minv) + np.triu(Minv, 1).T
+        a = np.array(data.ddq)
+        Av = Av - Minv * B[None, :]
+        return a, Aq @ dq + Av @ dv + Minv @ dtau
+
+    q, v = q0.copy(), np.zeros(nv)
+    dq, dv = np.zeros((nv, K)), np.zeros((nv, K))
+    for n in range(n1 - 1):
+        p0, pm, p1 = phi[:, n].T, phim[:, n].T, phi[:, n + 1].T
+        a1, da1 = f(q, v, u[n], dq, dv, p0)
+        q2, v2, dq2, dv2 = q + h / 2 * v, v + h / 2 * a1, dq + h / 2 * dv, dv + h / 2 * da1
+        a2, da2 = f(q2, v2, um[n], dq2, dv2, pm)
+        q3, v3, dq3, dv3 = q + h / 2 * v2, v + h / 2 * a2, dq + h / 2 * dv2, dv + h / 2 * da2
+        a3, da3 = f(q3, v3, um[n], dq3, dv3, pm)
+        q4, v4, dq4, dv4 = q + h * v3, v + h * a3, dq + h * dv3, dv + h * da3
+        a4, da4 = f(q4, v4, u[n + 1], dq4, dv4, p1)
+        q = q + h / 6 * (v + 2 * v2 + 2 * v3 + v4)
+        v = v + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+        dq = dq + h / 6 * (dv + 2 * dv2 + 2 * dv3 + dv4)
+        dv = dv + h / 6 * (da1 + 2 * da2 + 2 * da3 + da4)
+    return dq, dv
