@@ -9,8 +9,16 @@ For each arm this runs ``synergy_pin.synthesize``, the pipeline of
 2. ``K`` exploration signals, minimum-jerk and/or low-passed random torques,
    T = 1 s, N = ``--steps``, and the full set they give;
 3. development with ``target_error = 1e-3`` [N·m·s^½] over a workspace
-   grid of ``--grid`` targets, capped at ``--max-synergies``;
-4. the held-out report: 25 forward-simulated reaches to targets off the grid.
+   grid of ``--grid`` targets, capped at ``--max-synergies`` (proto-tasks posed
+   as hand targets solved in hand space on redundant arms, as postures otherwise);
+4. the held-out report: 25 forward-simulated reaches to targets off the grid;
+
+then solves the reaches of issue 8's setting: 25 held-out hand targets 8-20 cm
+from the start hand position (``tasks.reach_targets``, seed ``seed + 1000``),
+open loop (the paper's four steps with hand-space interpolation and the joint
+and torque limits) and with forward refinement, and checks every refined reach:
+landing within 1e-4 m at a hand speed of at most 1e-3 m/s, the simulated path
+inside the joint limits and the torques within the effort limits.
 
 Columns: arm, joints (nv), exploration class and number of signals, synergies
 reached at the target (``≥cap (mean err_P X)`` when the cap stopped development
@@ -46,7 +54,11 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:  # run from a source checkout without installing
     sys.path.insert(0, str(ROOT))
 
-from synergy_pin import DevelopmentSettings, Exploration, Robot, synthesize  # noqa: E402
+import numpy as np  # noqa: E402
+
+from synergy_pin import DevelopmentSettings, Exploration, HandReach, Robot, synthesize  # noqa: E402
+from synergy_pin.solver import SolveOptions  # noqa: E402
+from synergy_pin.tasks import reach_targets  # noqa: E402
 
 ARMS = ["planar_arm_2dof", "planar_arm_3dof", "ur5", "panda", "kinova", "z1"]
 CLASSES = ["minimum-jerk", "random"]
@@ -65,6 +77,18 @@ BEST = {
     "z1": "minimum-jerk",
 }
 TARGET_ERROR = 1e-3
+#: Synergies reached at err_P < 1e-3 before the joint and torque limits and hand-space
+#: development (README, commit e3f550a): ``None`` where development hit the cap of 40.
+PREVIOUS = {
+    ("planar_arm_2dof", "minimum-jerk"): 8, ("planar_arm_2dof", "random"): 7,
+    ("planar_arm_3dof", "minimum-jerk"): 14, ("planar_arm_3dof", "random"): 14,
+    ("ur5", "minimum-jerk"): 29, ("ur5", "random"): None,
+    ("panda", "minimum-jerk"): None, ("panda", "random"): None,
+    ("kinova", "minimum-jerk"): 26, ("kinova", "random"): None,
+    ("z1", "minimum-jerk"): 24, ("z1", "random"): 34,
+}
+#: Issue 8's landing requirements for refined reaches.
+LAND_M, SPEED_M_S = 1e-4, 1e-3
 START, END = "<!-- arms-table:start -->", "<!-- arms-table:end -->"
 
 
@@ -87,11 +111,13 @@ def run_one(arm: str, kind: str, args: argparse.Namespace) -> dict[str, Any]:
         robot, Exploration(kind, args.n_explore, 1.0, args.steps),
         DevelopmentSettings(TARGET_ERROR, args.max_synergies, args.grid), seed=args.seed, on_step=on_step,
     )
-    t_end = time.perf_counter()
+    t_synth = time.perf_counter()
     dev, sig = result.development, result.signals
     assert result.held_out is not None
     held = result.held_out.record()
     s = dev.summary()
+    reaches = held_out_reaches(result.synergies, args.seed)
+    t_end = time.perf_counter()
     row = {
         "arm": arm,
         "nv": robot.nv,
@@ -109,37 +135,85 @@ def run_one(arm: str, kind: str, args: argparse.Namespace) -> dict[str, Any]:
         "held_out": held,
         "held_out_err_forward_ee_mean": held["err_forward_ee_mean"],
         "held_out_err_forward_ee_max": held["err_forward_ee_max"],
+        "previous_n_synergies": PREVIOUS.get((arm, kind), "n/a"),
+        "development_mode": dev.mode,
+        "reaches": reaches,
         "wall_time_s": t_end - t0,
-        "times_s": dict(result.seconds),
+        "times_s": dict(result.seconds) | {"reaches": t_end - t_synth},
     }
-    log(f"  [{arm} / {kind}] done: {row['n_synergies']} synergies, mean err_P {row['mean_err_projection']:.2e}, "
-        f"held-out err_F hand mean {row['held_out_err_forward_ee_mean']:.2e} m, {row['wall_time_s']:.1f} s")
+    log(f"  [{arm} / {kind}] done: {row['n_synergies']} synergies, mean err_P {row['mean_err_projection']:.2e}; "
+        f"8-20 cm reaches: open loop {reaches['open_loop_hand_mean'] * 1e3:.3f} mm mean, refined max "
+        f"{reaches['refined_hand_max']:.1e} m, {reaches['failures']} failures, {row['wall_time_s']:.1f} s")
     return row
+
+
+def held_out_reaches(syn: Any, seed: int) -> dict[str, Any]:
+    """Issue 8's setting: 25 hand targets 8-20 cm away, open loop and refined, every refined reach checked."""
+    robot = syn.robot
+    targets, rejected = reach_targets(robot, 25, (0.08, 0.20), seed=seed + 1000)
+    tasks = [HandReach(p) for p in targets]
+    t0 = time.perf_counter()
+    sols = syn.solve_many(tasks, options=SolveOptions(refine=True))
+    seconds = time.perf_counter() - t0
+    open_hand = []
+    for s in syn.solve_many(tasks, options=SolveOptions()):
+        open_hand.append(s.hand_error)
+    hand = np.array([s.hand_error for s in sols])
+    speed = np.array([s.hand_speed for s in sols])
+    inside = np.array([s.within_limits for s in sols])
+    effort = robot.effort
+    in_effort = np.array([bool(np.all(np.abs(s.torques) <= effort * (1 + 1e-6))) for s in sols])
+    landed = (hand <= LAND_M) & (speed <= SPEED_M_S) & inside & in_effort
+    return {
+        "n": len(sols),
+        "rejected_draws": rejected,
+        "hand_mode": "hand" if sols[0].hand_space else "posture",
+        "open_loop_hand_mean": float(np.mean(open_hand)),
+        "open_loop_hand_max": float(np.max(open_hand)),
+        "refined_hand_max": float(hand.max()),
+        "refined_speed_max": float(speed.max()),
+        "refined_inside_joint_limits": int(inside.sum()),
+        "refined_within_effort": int(in_effort.sum()),
+        "failures": int((~landed).sum()),
+        "iterations_mean": float(np.mean([s.iterations for s in sols])),
+        "iterations_max": int(max(s.iterations for s in sols)),
+        "seconds_refined": seconds,
+        "torque_limits_active": int(sum(s.torque_limits_active for s in sols)),
+        "joint_limits_active": int(sum(s.joint_limits_active for s in sols)),
+    }
 
 
 def markdown(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
     head = (
-        "| arm | joints (nv) | exploration | synergies at err_P < 1e-3 | mean err_P (grid) "
-        "| held-out err_F hand mean [m] | held-out err_F hand max [m] | wall time [s] |"
+        "| arm | joints (nv) | exploration | synergies at err_P < 1e-3 (before) | mean err_P (grid) "
+        "| open loop: hand miss mean / max [mm] | refined: hand miss max [m] | refined: hand speed max [m/s] "
+        "| refined: failures | refinement steps mean (max) | wall time [s] |"
     )
-    lines = [head, "|" + "---|" * 8]
+    lines = [head, "|" + "---|" * 11]
     for r in rows:
         if r["converged"]:
             reached = f"{r['n_synergies']}"
         else:
             reached = f"≥{r['max_synergies']} (mean err_P {r['mean_err_projection']:.1e})"
+        before = r["previous_n_synergies"]
+        reached += f" ({'≥40' if before is None else before})"
+        h = r["reaches"]
         lines.append(
             f"| {r['arm']} | {r['nv']} | {r['exploration']} × {r['n_explore']} | {reached} "
-            f"| {r['mean_err_projection']:.2e} | {r['held_out_err_forward_ee_mean']:.2e} "
-            f"| {r['held_out_err_forward_ee_max']:.2e} | {r['wall_time_s']:.1f} |"
+            f"| {r['mean_err_projection']:.2e} | {h['open_loop_hand_mean'] * 1e3:.2f} / {h['open_loop_hand_max'] * 1e3:.2f} "
+            f"| {h['refined_hand_max']:.1e} | {h['refined_speed_max']:.1e} | {h['failures']} / {h['n']} "
+            f"| {h['iterations_mean']:.1f} ({h['iterations_max']}) | {r['wall_time_s']:.1f} |"
         )
     short = sorted({(r["arm"], r["grid_size"]) for r in rows if r["grid_size"] != args.grid})
     dropped = (" (" + ", ".join(f"{a}: {g}, the rest failed inverse kinematics from q0" for a, g in short) + ")") if short else ""
     note = (
         f"\nSeed {args.seed}; T = 1 s, N = {args.steps} steps; development grid of {args.grid} targets{dropped}, "
-        f"cap {args.max_synergies} synergies; "
-        "held-out: 25 forward-simulated reaches off the grid (`synthesis.held_out_report`). "
-        "err_P in N·m·s^½; err_F hand combines the final hand position [m] and velocity [m/s]."
+        f"cap {args.max_synergies} synergies, hand-space proto-tasks on the redundant arms; (before): the count "
+        "without joint and torque limits and with posture proto-tasks. Reaches: 25 held-out hand targets 8-20 cm "
+        "from the start hand position (`tasks.reach_targets`, seed 1000), solved with the joint and torque limits. "
+        f"A refined reach fails unless its hand ends within {LAND_M:g} m of the target at most {SPEED_M_S:g} m/s, "
+        "its simulated path stays inside the joint limits and its torques within the effort limits. "
+        "err_P in N·m·s^½."
     )
     return "\n".join(lines) + "\n" + note
 

@@ -82,6 +82,27 @@ def _add_reaches(p: argparse.ArgumentParser, no_verify_help: str) -> None:
     p.add_argument("--adapt", action="store_true",
                    help="if --robot differs from the set's body, re-derive Φ = D_new(Θ) instead of refusing")
     p.add_argument("--no-verify", action="store_true", help=no_verify_help)
+    p.add_argument("--refine", action="store_true",
+                   help="after the paper's four steps, correct the synergy mix until the simulated reach lands "
+                   "(the controller practises the reach with its own forward model); the open-loop error is kept")
+    p.add_argument("--no-torque-limits", action="store_true",
+                   help="ignore the URDF effort limits (by default the synergy mix stays within them)")
+    p.add_argument("--no-joint-limits", action="store_true",
+                   help="let the plan leave the joint limits (by default the interpolation keeps it inside)")
+    p.add_argument("--hand-mode", choices=["auto", "hand", "posture"], default="auto",
+                   help="how hand targets are interpolated: 'hand' from the hand constraint itself, 'posture' "
+                   "through an inverse-kinematics posture, 'auto' (default) as the set was developed")
+
+
+def _solve_options(args: argparse.Namespace) -> Any:
+    from .solver import SolveOptions
+
+    if args.refine and args.no_verify:
+        raise InvalidInputError("--refine simulates the reach; it cannot be combined with --no-verify")
+    return SolveOptions(
+        verify=not args.no_verify, joint_limits=not args.no_joint_limits,
+        torque_limits=not args.no_torque_limits, refine=args.refine,
+    )
 
 
 def _load_robot(args: argparse.Namespace) -> Any:
@@ -133,12 +154,19 @@ def _cmd_synthesize(args: argparse.Namespace) -> int:
     )
     assert result.held_out is not None
     held = result.held_out.record()
-    print(
-        f"held-out reaches ({held['n_targets']}): err_forward_ee mean {held['err_forward_ee_mean']:.2e} m, "
-        f"max {held['err_forward_ee_max']:.2e} m; err_projection mean {held['err_projection_mean']:.2e}"
-    )
+    print(f"held-out reaches ({held['n_targets']}, {held['mode']} targets): " + _held_out_text(held))
     print(f"wrote {out}")
     return 0
+
+
+def _held_out_text(h: dict[str, Any]) -> str:
+    """The held-out report as one line: where the hand ends (distance and speed, two numbers) and err_P."""
+    if "hand_error_mean" in h:
+        text = (f"the hand ends {h['hand_error_mean']:.2e} m from the target on average (max {h['hand_error_max']:.2e} m), "
+                f"moving at {h['hand_speed_mean']:.2e} m/s (max {h['hand_speed_max']:.2e} m/s)")
+    else:  # sets written before the two were recorded apart
+        text = f"err_forward_ee mean {h['err_forward_ee_mean']:.2e} [m, m/s], max {h['err_forward_ee_max']:.2e}"
+    return text + f"; err_projection mean {h['err_projection_mean']:.2e} N·m·s^½"
 
 
 def _targets(args: argparse.Namespace) -> tuple[list[list[float]], list[list[float]]]:
@@ -158,10 +186,11 @@ def _solve_requested(args: argparse.Namespace) -> tuple[Any, list[Any]]:
     from .tasks import HandReach, JointReach
 
     ee, jt = _targets(args)
+    options = _solve_options(args)
     robot = _load_robot(args) if args.robot else None
     syn = load(args.synergies, robot, adapt=args.adapt)
-    tasks = [HandReach(p) for p in ee] + [JointReach(q) for q in jt]
-    return syn, syn.solve_many(tasks, verify=not args.no_verify)
+    tasks = [HandReach(p, mode=args.hand_mode) for p in ee] + [JointReach(q) for q in jt]
+    return syn, syn.solve_many(tasks, options=options)
 
 
 def _cmd_solve(args: argparse.Namespace) -> int:
@@ -175,15 +204,26 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         print(json.dumps([s.to_dict() for s in sols], indent=2))
     else:
         print(f"{syn.n_synergies} synergies, T = {syn.duration:g} s, robot {syn.robot.source}")
-        head = f"{'target [m]':<28}{'err_I':>11}{'err_P':>11}{'err_F':>11}{'err_F hand':>12}"
+        refined = any(s.refined for s in sols)
+        head = (f"{'target [m]':<28}{'err_I':>10}{'err_P':>10}{'err_F':>10}{'hand miss':>11}{'hand speed':>12}"
+                + (f"{'open loop':>11}{'steps':>7}" if refined else "") + "  limits")
         print(head)
         print("-" * len(head))
         for s in sols:
             tgt = "(" + ", ".join(f"{c:.3f}" for c in s.ee_target) + ")"
             fmt = lambda v: "—" if v is None else f"{v:.2e}"  # noqa: E731
-            print(f"{tgt:<28}{fmt(s.err_interpolation):>11}{fmt(s.err_projection):>11}"
-                  f"{fmt(s.err_forward):>11}{fmt(s.err_forward_ee):>12}")
-        print("units: err_I [rad, rad/s], err_P [N·m·s^½], err_F [rad, rad/s], err_F hand [m, m/s]")
+            flags = [n for n, on in (("joint", s.joint_limits_active), ("torque", s.torque_limits_active),
+                                     ("saturated", s.torque_saturated), ("OUTSIDE", not s.within_limits)) if on]
+            line = (f"{tgt:<28}{fmt(s.err_interpolation):>10}{fmt(s.err_projection):>10}{fmt(s.err_forward):>10}"
+                    f"{fmt(s.hand_error):>11}{fmt(s.hand_speed):>12}")
+            if refined:
+                line += f"{fmt(s.err_forward_ee_open_loop):>11}{s.iterations:>7}"
+            print(line + "  " + (",".join(flags) or "-"))
+        print("units: err_I [rad, rad/s] (hand-space plans: [m, rad/s]), err_P [N·m·s^½], err_F [rad, rad/s], "
+              "hand miss [m], hand speed [m/s]"
+              + ("; open loop: the paper's err_F at the hand [m, m/s] before refinement" if refined else ""))
+        print("limits: joint = the joint limits shaped the plan, torque = the effort limits bound the mix, "
+              "saturated = the ideal torque exceeds them, OUTSIDE = the plan or the simulated reach leaves the joint limits")
     if out is not None:
         save_solutions(out, sols)
         if not args.json:
@@ -232,7 +272,9 @@ def _replay(args: argparse.Namespace) -> int:
         check_host(args.host)  # before the solving, which takes a while
     syn, sols = _solve_requested(args)
     for s in sols:
-        f = "not simulated" if s.err_forward_ee is None else f"err_F at the hand {s.err_forward_ee:.2e} m"
+        f = ("not simulated" if s.hand_error is None
+             else f"the hand ends {s.hand_error:.2e} m from the target at {s.hand_speed:.2e} m/s"
+             + (f" after {s.iterations} refinement steps" if s.refined else ""))
         progress.status(f"reach to ({', '.join(f'{c:.3f}' for c in s.ee_target)}): err_P {s.err_projection:.2e}, {f}")
     if args.html:
         path = viewer.replay(syn.robot, sols, args.html, fps=args.fps, open_browser=args.open)
@@ -302,11 +344,11 @@ def _cmd_info(args: argparse.Namespace) -> int:
         print(f"exploration: {ex.get('n_signals')} {ex.get('kind')} signals, seed {ex.get('seed')}")
     if "development" in info:
         d = info["development"]
+        posed = {"hand": ", hand-space proto-tasks", "posture": ", posture proto-tasks"}.get(d.get("mode", ""), "")
         print(f"development: mean err_P {d['mean_err_projection']:.2e} over {d['grid_size']} targets "
-              f"(target {d['target_error']:g})")
+              f"(target {d['target_error']:g}{posed})")
     if "held_out" in info:
-        h = info["held_out"]
-        print(f"held-out: err_forward_ee mean {h['err_forward_ee_mean']:.2e} m, max {h['err_forward_ee_max']:.2e} m")
+        print("held-out: " + _held_out_text(info["held_out"]))
     return 0
 
 

@@ -180,7 +180,7 @@ def figures(
     # The paper's development, on the random class (its Figure 2), through the one synthesis pipeline.
     syn = synthesize(
         robot, Exploration("random", n_random, duration, n_steps),
-        DevelopmentSettings(target_error=target_error, max_synergies=max_synergies, grid_size=grid_size),
+        DevelopmentSettings(target_error=target_error, max_synergies=max_synergies, grid_size=grid_size, mode="posture"),
         seed=seed, held_out=0, explored=sets["random"], on_step=tick,
     )
     bar.close()

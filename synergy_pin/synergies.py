@@ -14,6 +14,7 @@ four steps of :mod:`synergy_pin.solver`:
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -32,6 +33,13 @@ from .trajectory import Trajectory
 from .validation import as_float_array, positive
 
 __all__ = ["SynergySet", "tasks_from_targets"]
+
+
+def _hand_mode(info: dict[str, Any]) -> str:
+    """How a set's proto-tasks were posed (``info["development"]["mode"]``), else ``"auto"``."""
+    dev = info.get("development")
+    mode = dev.get("mode") if isinstance(dev, dict) else None
+    return mode if mode in ("hand", "posture") else "auto"
 
 
 def tasks_from_targets(
@@ -130,10 +138,12 @@ class SynergySet:
         return SynergySet.from_responses(robot, self.theta, self.q0, info=info)
 
     def with_info(self, **extra: Any) -> "SynergySet":
-        """The same set with ``extra`` entries added to ``info`` (the solver is shared, not rebuilt)."""
+        """The same set with ``extra`` entries added to ``info`` (the factorisations are shared, not rebuilt)."""
         new = dataclasses.replace(self, info={**self.info, **extra})
         if "solver" in self.__dict__:
-            new.__dict__["solver"] = self.__dict__["solver"]
+            shared = copy.copy(self.__dict__["solver"])
+            shared.hand_mode = _hand_mode(new.info)
+            new.__dict__["solver"] = shared
         return new
 
     def subset(self, idx: Sequence[int] | NDArray[np.intp]) -> "SynergySet":
@@ -161,8 +171,12 @@ class SynergySet:
 
     @cached_property
     def solver(self) -> ReachSolver:
-        """The reach solver on this set (factorisations built on first use)."""
-        return ReachSolver(self.robot, self.phi, self.theta, self.q0, self.duration)
+        """The reach solver on this set (factorisations built on first use).
+
+        Hand targets on ``mode="auto"`` are solved the way the set was developed
+        (``info["development"]["mode"]``), else by the arm's redundancy.
+        """
+        return ReachSolver(self.robot, self.phi, self.theta, self.q0, self.duration, hand_mode=_hand_mode(self.info))
 
     # ------------------------------------------------------------------ solving
     def solve(

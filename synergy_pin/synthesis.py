@@ -29,11 +29,18 @@ from .exceptions import InvalidInputError, UnreachableTargetError
 from .kinematics import ee_positions, inverse_kinematics, sample_workspace
 from .robot import Robot
 from .signals import Signals
+from .solver import Evaluation, ReachBatch, SolveOptions
 from .synergies import SynergySet
+from .tasks import HandReach
 from .trajectory import Trajectory
 from .validation import count, positive
 
+#: Options of the many solves of error maps: errors only, closest plan inside the limits when a target cannot be met.
+_EVALUATE = SolveOptions(verify=False, best_fit=True)
+
 __all__ = [
+    "DEVELOPMENT_MODES",
+    "development_mode",
     "reduce",
     "develop",
     "held_out_report",
@@ -70,7 +77,22 @@ class WorkspaceGrid:
         return int(self.q.shape[0])
 
 
-def workspace_grid(robot: Robot, n: int = 900, *, seed: int = 0, margin: float = 0.02) -> WorkspaceGrid:
+#: How development poses its proto-tasks: see :func:`develop`.
+DEVELOPMENT_MODES = ("auto", "hand", "posture")
+
+
+def development_mode(robot: Robot, mode: str = "auto") -> str:
+    """``"hand"`` or ``"posture"``: ``"auto"`` is ``"hand"`` on arms redundant for their task axes."""
+    if mode not in DEVELOPMENT_MODES:
+        raise InvalidInputError(f"development mode {mode!r} is unknown; choose one of {', '.join(DEVELOPMENT_MODES)}")
+    if mode == "auto":
+        return "hand" if robot.nv > len(robot.task_axes) else "posture"
+    return mode
+
+
+def workspace_grid(
+    robot: Robot, n: int = 900, *, seed: int = 0, margin: float = 0.02, mode: str = "posture"
+) -> WorkspaceGrid:
     """About ``n`` targets over the robot's workspace box shrunk by ``margin`` (fraction of range).
 
     - A two-joint arm gets a regular ``√n × √n`` grid in joint space; its image
@@ -83,7 +105,9 @@ def workspace_grid(robot: Robot, n: int = 900, *, seed: int = 0, margin: float =
       targets follow the same redundancy resolution as every other hand
       target (a sampled posture's null-space component is arbitrary and
       would not be reachable by combining responses). Targets whose IK fails
-      within the limits are dropped.
+      within the limits are dropped. With ``mode="hand"`` (hand targets solved in
+      hand space, where the synergies resolve the redundancy) the sampled
+      postures and their hand positions are kept as they are.
     """
     count("grid size", n, 4)
     if robot.nv == 2:
@@ -96,7 +120,7 @@ def workspace_grid(robot: Robot, n: int = 900, *, seed: int = 0, margin: float =
         return WorkspaceGrid(q, ee_positions(robot, q), (side, side))
     q = sample_workspace(robot, n, seed=seed, margin=margin)
     p = ee_positions(robot, q)
-    if robot.nv > len(robot.task_axes):
+    if robot.nv > len(robot.task_axes) and development_mode(robot, mode) == "posture":
         sols = []
         for target in p:
             try:
@@ -110,18 +134,33 @@ def workspace_grid(robot: Robot, n: int = 900, *, seed: int = 0, margin: float =
     return WorkspaceGrid(q, p, None)
 
 
-def reduce(full: SynergySet, proto_targets: NDArray[np.float64], *, info: dict[str, Any] | None = None) -> SynergySet:
-    """The reduced set for proto-tasks ``proto_targets`` (P, nv) [rad | m]: P synergies.
+def reduce(
+    full: SynergySet,
+    proto_targets: NDArray[np.float64] | None = None,
+    *,
+    hand_targets: NDArray[np.float64] | None = None,
+    info: dict[str, Any] | None = None,
+) -> SynergySet:
+    """The reduced set for P proto-tasks: joint targets ``proto_targets`` (P, nv) [rad | m],
+    or hand targets ``hand_targets`` (P, 3) [m] solved in hand space. P synergies.
 
     Θ_k = Θ0 α_k with its exact derivatives; Φ_k = D(Θ_k). Each plan stays
     inside the joint limits; a proto-task that Θ0 cannot reach exactly within
     them gets the plan inside them that comes closest.
     """
-    interp = full.interpolate(proto_targets)
-    tr = interp.trajectory
+    if (proto_targets is None) == (hand_targets is None):
+        raise InvalidInputError("give exactly one of proto_targets (joint postures) / hand_targets")
     meta = dict(full.info)
     meta.update(info or {})
-    meta["proto_tasks"] = np.asarray(proto_targets, dtype=float).tolist()
+    if hand_targets is not None:
+        hand = np.atleast_2d(np.asarray(hand_targets, dtype=float))
+        batch = full.solver.batch(full.solver.goals([HandReach(p, mode="hand") for p in hand]))
+        tr = full.solver.interpolate(batch, _EVALUATE).trajectory
+        meta["proto_tasks"] = tr.q[:, -1].tolist()
+        meta["proto_tasks_hand"] = hand.tolist()
+    else:
+        tr = full.interpolate(proto_targets).trajectory
+        meta["proto_tasks"] = np.asarray(proto_targets, dtype=float).tolist()
     meta["n_exploration_signals"] = full.n_synergies
     return SynergySet.from_responses(full.robot, Trajectory(full.t, tr.q, tr.v, tr.a), full.q0, info=meta)
 
@@ -135,9 +174,10 @@ def adapt(syn: SynergySet, robot: Robot) -> SynergySet:
 class DevelopmentStep:
     """One stage of development: the proto-tasks so far and the error map they give."""
 
-    proto_tasks: NDArray[np.float64]  # (P, nv) joint targets
+    proto_tasks: NDArray[np.float64]  # (P, nv) joint targets (hand mode: the postures the plans end in)
     error_map: NDArray[np.float64]  # (G,) err_projection over the grid
     added: int | None  # grid index of the proto-task added at this step (None at the start)
+    proto_hand: NDArray[np.float64] | None = None  # (P, 3) hand targets [m] in hand mode
 
     @property
     def n_synergies(self) -> int:
@@ -167,6 +207,7 @@ class Development:
     target_error: float
     max_synergies: int
     seed: int = 0
+    mode: str = "posture"
     full_error_map: NDArray[np.float64] | None = None
     forward_error_map: NDArray[np.float64] | None = None
 
@@ -183,7 +224,7 @@ class Development:
                 {
                     "n_synergies": s.n_synergies,
                     "proto_tasks_q": s.proto_tasks.tolist(),
-                    "proto_tasks_hand": ee_positions(robot, s.proto_tasks).tolist(),
+                    "proto_tasks_hand": (ee_positions(robot, s.proto_tasks) if s.proto_hand is None else s.proto_hand).tolist(),
                     "added_grid_index": s.added,
                     "mean_err_projection": s.mean_error,
                     "max_err_projection": s.max_error,
@@ -197,6 +238,7 @@ class Development:
         """The development's entry in a synergy set's metadata."""
         return {
             "seed": int(self.seed),
+            "mode": self.mode,
             "target_error": self.target_error,
             "max_synergies": self.max_synergies,
             "grid_size": self.grid.size,
@@ -216,6 +258,7 @@ class Development:
             "max_synergies": self.max_synergies,
             "converged": self.converged,
             "grid_size": self.grid.size,
+            "mode": self.mode,
         }
         if self.full_error_map is not None:
             out["full_set_mean_err_projection"] = float(np.mean(self.full_error_map))
@@ -234,6 +277,7 @@ def develop(
     grid_size: int = 900,
     seed: int = 0,
     n_initial: int = 2,
+    mode: str = "auto",
     on_step: Callable[[DevelopmentStep], None] | None = None,
 ) -> Development:
     """Grow a reduced synergy set from ``full`` until the mean grid error < ``target_error``.
@@ -242,20 +286,34 @@ def develop(
     each later one is the grid target with the highest projection error of the
     current set. Stops at ``max_synergies`` at the latest. ``on_step`` is called
     after every evaluation (e.g. to advance a progress bar).
+
+    ``mode``: ``"posture"`` poses every proto-task and grid target as a joint
+    posture (the paper; on a redundant arm the postures come from inverse
+    kinematics from q0); ``"hand"`` poses them as hand targets solved in hand
+    space, so the synergies resolve the redundancy; ``"auto"`` (default) is
+    ``"hand"`` on arms redundant for their task axes, ``"posture"`` otherwise.
     """
     tol = positive("target error", target_error)
     cap = count("max synergies", max_synergies, 1)
-    g = grid if grid is not None else workspace_grid(full.robot, grid_size, seed=seed)
+    how = development_mode(full.robot, mode)
+    g = grid if grid is not None else workspace_grid(full.robot, grid_size, seed=seed, mode=how)
     if g.size < 2:
         raise InvalidInputError("the workspace grid needs at least 2 targets")
     rng = np.random.default_rng(seed)
     chosen = list(rng.choice(g.size, size=min(n_initial, cap, g.size), replace=False))
     steps: list[DevelopmentStep] = []
     added: int | None = None
+    # Hand targets resolve once (their IK start postures do not depend on the reduced set).
+    hand_batch = full.solver.batch(full.solver.goals([HandReach(p, mode="hand") for p in g.p])) if how == "hand" else None
     while True:
-        reduced = reduce(full, g.q[chosen])
-        errs = reduced.evaluate(g.q).err_projection
-        step = DevelopmentStep(g.q[chosen].copy(), errs, added)
+        if hand_batch is None:
+            reduced = reduce(full, g.q[chosen])
+            errs = reduced.evaluate(g.q).err_projection
+            step = DevelopmentStep(g.q[chosen].copy(), errs, added)
+        else:
+            reduced = reduce(full, hand_targets=g.p[chosen])
+            errs = _evaluate_batch(reduced, hand_batch).err_projection
+            step = DevelopmentStep(reduced.theta.q[:, -1].copy(), errs, added, g.p[chosen].copy())
         steps.append(step)
         if on_step is not None:
             on_step(step)
@@ -265,8 +323,13 @@ def develop(
         masked[chosen] = -np.inf
         added = int(np.argmax(masked))
         chosen.append(added)
-    dev = Development(reduced, g, tuple(steps), tol, cap, int(seed))
+    dev = Development(reduced, g, tuple(steps), tol, cap, int(seed), how)
     return dataclasses.replace(dev, synergies=reduced.with_info(development=dev.record()))
+
+
+def _evaluate_batch(syn: SynergySet, batch: ReachBatch, options: SolveOptions = _EVALUATE, chunk: int = 512) -> Evaluation:
+    """Errors of ``syn`` on a batch resolved once (with the same robot and q0)."""
+    return syn.solver.evaluate_batch(batch, options, chunk=chunk)
 
 
 def map_errors(dev: Development, full: SynergySet) -> Development:
@@ -288,12 +351,15 @@ class HeldOutReport:
     seed: int
     q_targets: NDArray[np.float64]
     errors: dict[str, NDArray[np.float64]]
+    mode: str = "posture"
+    hand_targets: NDArray[np.float64] | None = None
 
     def record(self) -> dict[str, Any]:
         """JSON-friendly means and maxima (the set's ``info["held_out"]``)."""
         return {
             "n_targets": self.n_targets,
             "seed": self.seed,
+            "mode": self.mode,
             **{f"{k}_mean": float(np.mean(v)) for k, v in self.errors.items()},
             **{f"{k}_max": float(np.max(v)) for k, v in self.errors.items()},
         }
@@ -302,17 +368,25 @@ class HeldOutReport:
 def held_out_report(syn: SynergySet, seed: int, n: int = 25) -> HeldOutReport:
     """Forward-checked reaches to ``n`` targets off the development grid.
 
-    Targets come from the Halton sample with seed ``seed + 1000`` (margin 5%);
-    for redundant arms they are resolved by IK as in :func:`workspace_grid`.
-    A two-joint arm's development grid is regular, so its Halton postures are
-    off it already and are used directly.
+    Targets come from the Halton sample with seed ``seed + 1000`` (margin 5%),
+    posed as the set was developed (its ``info["development"]["mode"]``, else
+    ``"posture"``): joint postures, resolved by IK on redundant arms as in
+    :func:`workspace_grid`, or hand targets solved in hand space. A two-joint
+    arm's development grid is regular, so its Halton postures are off it
+    already and are used directly.
     """
+    mode = syn.info.get("development", {}).get("mode", "posture")
     if syn.robot.nv == 2:
         q = sample_workspace(syn.robot, n, seed=seed + 1000, margin=0.05)
+        g = WorkspaceGrid(q, ee_positions(syn.robot, q), None)
     else:
-        q = workspace_grid(syn.robot, n, seed=seed + 1000, margin=0.05).q
-    e = syn.evaluate(q, verify=True)
-    return HeldOutReport(int(q.shape[0]), seed + 1000, q, e.as_dict())
+        g = workspace_grid(syn.robot, n, seed=seed + 1000, margin=0.05, mode=mode)
+    if mode == "hand":
+        opts = SolveOptions(verify=True, best_fit=True)
+        e = syn.evaluate(tasks=[HandReach(p, mode="hand") for p in g.p], options=opts)
+        return HeldOutReport(g.size, seed + 1000, g.q, e.as_dict(), mode, g.p)
+    e = syn.evaluate(g.q, verify=True)
+    return HeldOutReport(g.size, seed + 1000, g.q, e.as_dict(), mode, g.p)
 
 
 # --------------------------------------------------------------------- pipeline
@@ -332,12 +406,14 @@ class Exploration:
 @dataclass(frozen=True)
 class DevelopmentSettings:
     """How to develop: stop below ``target_error`` [N·m·s^½] mean err_P over a grid of
-    ``grid_size`` targets, or at ``max_synergies``."""
+    ``grid_size`` targets, or at ``max_synergies``; ``mode``: how proto-tasks are
+    posed (see :func:`develop`)."""
 
     target_error: float = 1e-3
     max_synergies: int = 12
     grid_size: int = 900
     n_initial: int = 2
+    mode: str = "auto"
 
 
 @dataclass(frozen=True)
@@ -401,7 +477,8 @@ def synthesize(
     t1 = time.perf_counter()
     dev = develop(
         full, target_error=development.target_error, max_synergies=development.max_synergies,
-        grid_size=development.grid_size, seed=seed, n_initial=development.n_initial, on_step=on_step,
+        grid_size=development.grid_size, seed=seed, n_initial=development.n_initial, mode=development.mode,
+        on_step=on_step,
     )
     times["develop"] = time.perf_counter() - t1
     report = None

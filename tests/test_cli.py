@@ -59,6 +59,20 @@ def test_synthesize_then_solve(synthesized: Path, tmp_path: Path) -> None:
     assert info.returncode == 0 and "fingerprint" in info.stdout
 
 
+def test_solve_with_refinement_and_limit_options(synthesized: Path, tmp_path: Path) -> None:
+    proc = run("solve", "--synergies", str(synthesized), "--target", "0.05", "0.5", "--refine", "--json")
+    assert proc.returncode == 0, proc.stderr
+    sol = json.loads(proc.stdout)[0]
+    assert sol["refined"] and sol["iterations"] >= 1
+    assert sol["hand_error"] < 1e-4 and sol["hand_speed"] < 1e-3
+    assert sol["err_forward_ee"] <= sol["err_forward_ee_open_loop"]
+    assert set(sol["limits_active"]) == {"joint", "torque"} and sol["torque_saturated"] is False
+    text = run("solve", "--synergies", str(synthesized), "--target", "0.05", "0.5", "--refine", "--no-torque-limits")
+    assert text.returncode == 0 and "open loop" in text.stdout and "hand speed" in text.stdout
+    assert_one_line_error(run("solve", "--synergies", str(synthesized), "--target", "0.05", "0.5", "--refine",
+                              "--no-verify"), "--refine")
+
+
 def test_synthesize_from_a_signals_file(tmp_path: Path) -> None:
     u = np.random.default_rng(0).uniform(-0.05, 0.05, (12, 301, 2))
     np.save(tmp_path / "u.npy", u)

@@ -13,7 +13,7 @@ from ..dynamics import simulate
 from ..exceptions import InvalidInputError
 from ..limits import JointLimits, TorqueLimits
 from ..robot import Robot
-from ..tasks import Goal, Task
+from ..tasks import Goal, HandReach, Task
 from ..tasks.conditions import START_ROWS, Row
 from ..trajectory import Trajectory, trapezoid_weights
 from .batch import ReachBatch, group_goals
@@ -145,8 +145,18 @@ class ReachSolver:
     by every solve.
     """
 
-    def __init__(self, robot: Robot, phi: NDArray[np.float64], theta: Trajectory, q0: NDArray[np.float64], duration: float) -> None:
+    def __init__(
+        self,
+        robot: Robot,
+        phi: NDArray[np.float64],
+        theta: Trajectory,
+        q0: NDArray[np.float64],
+        duration: float,
+        hand_mode: str = "auto",
+    ) -> None:
         self.robot, self.phi, self.theta, self.q0, self.duration = robot, phi, theta, q0, duration
+        #: How ``HandReach(mode="auto")`` tasks are solved with this set: as it was developed.
+        self.hand_mode = hand_mode
         self._interpolators: dict[tuple[Row, ...], Interpolator] = {}
         self._metrics: dict[str, NDArray[np.float64] | None] = {}
         self._rest: dict[tuple[Row, ...], NDArray[np.float64]] = {}
@@ -192,7 +202,17 @@ class ReachSolver:
         return ReachBatch.from_joint_targets(self.robot, self.q0, q_targets)
 
     def goals(self, tasks: Sequence[Task]) -> list[Goal]:
-        return [t.resolve(self.robot, self.q0) for t in tasks]
+        """Each task resolved on this set's robot and start posture.
+
+        A ``HandReach`` left on ``mode="auto"`` takes the set's own ``hand_mode``
+        (the way its proto-tasks were posed in development), when known.
+        """
+        out = []
+        for t in tasks:
+            if isinstance(t, HandReach) and t.mode == "auto" and self.hand_mode in ("hand", "posture"):
+                t = t.with_mode(self.hand_mode)
+            out.append(t.resolve(self.robot, self.q0))
+        return out
 
     # ------------------------------------------------------------------- steps
     def interpolate(self, batch: ReachBatch, options: SolveOptions = SolveOptions()) -> Interpolation:
@@ -349,6 +369,14 @@ class ReachSolver:
         if len(groups) != 1:
             raise InvalidInputError("evaluate_tasks needs tasks of one kind (the same conditions)")
         return self._evaluate(self.batch(goals), options, chunk)
+
+    def evaluate_batch(self, batch: ReachBatch, options: SolveOptions = SolveOptions(verify=False, best_fit=True), *, chunk: int = 512) -> Evaluation:
+        """Errors only, for a batch resolved before (it must share this solver's robot and q0)."""
+        if batch.robot is not self.robot and batch.robot.fingerprint != self.robot.fingerprint:
+            raise InvalidInputError("the batch was resolved for another robot")
+        if not np.array_equal(batch.q0, self.q0):
+            raise InvalidInputError("the batch was resolved for another start posture")
+        return self._evaluate(batch, options, chunk)
 
     def _evaluate(self, batch: ReachBatch, options: SolveOptions, chunk: int) -> Evaluation:
         parts: dict[str, list[NDArray[np.float64]]] = {"i": [], "p": [], "f": [], "e": [], "h": [], "s": []}

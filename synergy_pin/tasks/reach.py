@@ -85,6 +85,10 @@ class HandReach(Task):
     p_target: ArrayLike
     mode: str = "auto"
 
+    def with_mode(self, mode: str) -> "HandReach":
+        """The same target with another interpolation ``mode``."""
+        return HandReach(self.p_target, mode)
+
     def resolve(self, robot: Robot, q0: NDArray[np.float64]) -> Goal:
         if self.mode not in HAND_MODES:
             raise InvalidInputError(f"HandReach mode {self.mode!r} is unknown; choose one of {', '.join(HAND_MODES)}")
