@@ -14,6 +14,7 @@ from typing import Callable
 
 import numpy as np
 import pinocchio as pin
+import scipy.linalg
 from numpy.typing import NDArray
 
 import synergy_pin as sp
@@ -22,6 +23,8 @@ __all__ = [
     "cubic_midpoint",
     "naive_rk4",
     "naive_rnea",
+    "naive_exponential",
+    "naive_simulate",
     "ReachReference",
     "naive_reach",
     "fd_jacobian",
@@ -97,6 +100,92 @@ def naive_rnea(robot: sp.Robot, q: NDArray[np.float64], v: NDArray[np.float64], 
     return out
 
 
+
+def _phi_blocks(X: NDArray[np.float64], p: int) -> list[NDArray[np.float64]]:
+    """φ_0(X) … φ_p(X) of a square matrix, from one exponential of Saad's augmented matrix.
+
+    ``expm([[X, I, 0, …], [0, 0, I, …], …, [0, …, 0]])`` has ``φ_j(X)`` as its j-th block in the top block row.
+    """
+    n = X.shape[0]
+    Z = np.zeros((n * (p + 1), n * (p + 1)))
+    Z[:n, :n] = X
+    for j in range(p):
+        Z[j * n:(j + 1) * n, (j + 1) * n:(j + 2) * n] = np.eye(n)
+    E = scipy.linalg.expm(Z)
+    return [E[:n, j * n:(j + 1) * n] for j in range(p + 1)]
+
+
+def naive_exponential(
+    robot: sp.Robot,
+    torques: NDArray[np.float64],
+    q0: NDArray[np.float64] | None = None,
+    duration: float = 1.0,
+    *,
+    v0: NDArray[np.float64] | None = None,
+) -> NDArray[np.float64]:
+    """Joint trajectories (K, N+1, nv) by Hochbruck & Ostermann's exponential RK, one signal at a time.
+
+    The twin of ``simulate(..., method="exponential")`` written the plain way:
+    per step, ``M = pin.crba(q_n)``, ``L = M⁻¹ diag(damping)`` and the full
+    2nv × 2nv linear part ``A = [[0, I], [0, -L]]``, whose φ-functions come from
+    ``scipy.linalg.expm`` of an augmented matrix (no modes, no φ series); the
+    stages call ``pin.aba`` on ``R(y) = (0, ABA(q, v, u - damping v) + L v)``.
+    Midpoint torques as :func:`naive_rk4` (cubic).
+    """
+    model, data = robot.model, robot.model.createData()
+    K, n1, nv = torques.shape
+    h = duration / (n1 - 1)
+    start = robot.q0 if q0 is None else q0
+    B = np.diag(robot.damping)
+    out = np.empty((K, n1, nv))
+    for k in range(K):
+        y = np.concatenate([start, np.zeros(nv) if v0 is None else np.asarray(v0[k], dtype=float)])
+        out[k, 0] = y[:nv]
+        for n in range(n1 - 1):
+            q_pin = robot.to_pinocchio(y[:nv])
+            M = pin.crba(model, data, q_pin)
+            M = np.triu(M) + np.triu(M, 1).T
+            L = np.linalg.solve(M, B)
+            A = np.block([[np.zeros((nv, nv)), np.eye(nv)], [np.zeros((nv, nv)), -L]])
+            e1, p1, p2, p3 = _phi_blocks(h * A, 3)
+            eh, q1, q2, q3 = _phi_blocks(0.5 * h * A, 3)  # φ_j(hA/2)
+            u0, um, u1 = torques[k, n], cubic_midpoint(torques[k], n), torques[k, n + 1]
+
+            def R(yy: NDArray[np.float64], uu: NDArray[np.float64]) -> NDArray[np.float64]:
+                qq, vv = yy[:nv], yy[nv:]
+                acc = pin.aba(model, data, robot.to_pinocchio(qq), vv, uu - robot.damping * vv)
+                return np.concatenate([np.zeros(nv), acc + L @ vv])
+
+            R1 = R(y, u0)
+            R2 = R(eh @ y + h * (0.5 * q1) @ R1, um)
+            R3 = R(eh @ y + h * ((0.5 * q1 - q2) @ R1 + q2 @ R2), um)
+            R4 = R(e1 @ y + h * ((p1 - 2 * p2) @ R1 + p2 @ (R2 + R3)), u1)
+            a52 = 0.5 * q2 - p3 + 0.25 * p2 - 0.5 * q3
+            a54 = 0.25 * q2 - a52
+            R5 = R(eh @ y + h * ((0.5 * q1 - 2 * a52 - a54) @ R1 + a52 @ (R2 + R3) + a54 @ R4), um)
+            y = e1 @ y + h * ((p1 - 3 * p2 + 4 * p3) @ R1 + (-p2 + 4 * p3) @ R4 + (4 * p2 - 8 * p3) @ R5)
+            out[k, n + 1] = y[:nv]
+    return out
+
+
+def naive_simulate(
+    robot: sp.Robot,
+    torques: NDArray[np.float64],
+    q0: NDArray[np.float64] | None = None,
+    duration: float = 1.0,
+    *,
+    v0: NDArray[np.float64] | None = None,
+) -> NDArray[np.float64]:
+    """The twin of ``simulate(..., method="auto")``: :func:`naive_rk4` or :func:`naive_exponential`.
+
+    The choice is the package's own (``integration_method``, tested on its own);
+    the twin checks the integration.
+    """
+    start = robot.q0 if q0 is None else q0
+    method = sp.dynamics.integration_method(robot, start, duration, torques.shape[1] - 1)
+    twin = naive_exponential if method == "exponential" else naive_rk4
+    return twin(robot, torques, start, duration, v0=v0)
+
 # ------------------------------------------------------------------- solver
 @dataclass
 class ReachReference:
@@ -121,7 +210,7 @@ def naive_reach(syn: sp.SynergySet, q_target: NDArray[np.float64], *, simulate: 
        [θ(0) − q0, θ̇(0), θ(T) − q0, θ̇(T)] α = [0, 0, qT − q0, 0];
     2. ũ = D(q, q̇, q̈) sample by sample;
     3. β = argmin Σ_n w_n ‖ũ_n − Φ_n β‖² (trapezoidal weights) by lstsq on √w-scaled rows;
-    4. optionally simulate Φβ with :func:`naive_rk4`.
+    4. optionally simulate Φβ with :func:`naive_simulate`.
     """
     robot, q0 = syn.robot, syn.q0
     th = syn.theta
@@ -147,7 +236,7 @@ def naive_reach(syn: sp.SynergySet, q_target: NDArray[np.float64], *, simulate: 
     fq, err_f = None, None
     if simulate:
         uu = np.einsum("k,knj->nj", beta, syn.phi)[None]
-        fq = naive_rk4(robot, uu, q0, syn.duration)[0]
+        fq = naive_simulate(robot, uu, q0, syn.duration)[0]
         # final velocity by the fast integrator would need v; compare postures only
         err_f = float(np.linalg.norm(robot.difference(fq[-1], q_target)))
     return ReachReference(alpha, q, v, a, u, beta, float(np.linalg.norm(res)), err_p, fq, err_f)
