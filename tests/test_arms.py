@@ -23,15 +23,16 @@ ERD_ARMS = ["ur5", "panda", "kinova", "z1"]
 ARMS = ["planar_arm_3dof", *ERD_ARMS]
 
 # z1's joint damping (1-2 N·m·s/rad) on light links makes M⁻¹B reach ~1300 1/s at
-# q0: explicit RK4 needs h < 2.8/1300 s, i.e. N > ~470 steps for T = 1 s.
-N_STEPS = {"z1": 600}
+# q0: explicit RK4 would need N > ~470 steps for T = 1 s; on 300 steps simulate
+# integrates the damping exponentially, so z1 runs on the same grid as the others.
+N_STEPS = 300
 
 
 @pytest.fixture(scope="module", params=ARMS)
 def pipeline(request: pytest.FixtureRequest) -> tuple[sp.Robot, SynergySet, Development]:
     name = request.param
     robot = sp.Robot.load(name)
-    sig = signals.minimum_jerk(robot, 20, n_steps=N_STEPS.get(name, 300), seed=0)
+    sig = signals.minimum_jerk(robot, 20, n_steps=N_STEPS, seed=0)
     full = SynergySet.explore(robot, sig)
     # A solve interpolates exactly once the responses' end postures span the joint space: >= nv synergies.
     dev = develop(full, target_error=1e-3, max_synergies=max(6, robot.nv + 2),

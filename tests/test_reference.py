@@ -12,7 +12,8 @@ from synergy_pin.kinematics import ee_jacobians, ee_jdot_qdot, straight_line_pat
 import reference
 
 ARMS = ["planar_arm_2dof", "planar_arm_3dof", "ur5", "panda", "kinova", "z1", "double_pendulum_continuous"]
-# Short reaches keep the naive loops fast and z1's stiff joint damping inside RK4's stability region.
+# Short reaches keep the naive loops fast. On z1 (h · damping rate = 2) simulate integrates the
+# damping exponentially, so there the twin is naive_exponential.
 T, N = 0.3, 200
 
 
@@ -29,9 +30,9 @@ def _target(syn: sp.SynergySet) -> np.ndarray:
     return syn.q0 + (end - syn.q0) / 3.0
 
 
-def test_simulate_matches_naive_rk4(small) -> None:
+def test_simulate_matches_naive_twin(small) -> None:
     robot, syn = small
-    ref = reference.naive_rk4(robot, syn.phi[:3], syn.q0, T)
+    ref = reference.naive_simulate(robot, syn.phi[:3], syn.q0, T)
     scale = max(1.0, float(np.max(np.abs(ref))))
     np.testing.assert_allclose(syn.theta.q[:3], ref, rtol=0, atol=1e-10 * scale)
 
