@@ -275,7 +275,7 @@ RK4_STABLE_H_LAMBDA = 2.5
 #: per step.
 EXPONENTIAL_ABOVE_H_RATE = 2.0
 
-#: Quasi-random postures (besides q0 and the box corners) :func:`damping_rate_bound` samples.
+#: Quasi-random postures (besides the box centre and corners) :func:`damping_rate_bound` samples.
 RATE_SAMPLES = 256
 
 METHODS = ("auto", "rk4", "exponential")
@@ -596,7 +596,8 @@ def _exponential_history(
         for r in range(n_stages - 1):  # stages 2..5
             cols = r + 2
             np.einsum("sckn,ckn->skn", weights[r, :, :cols], X[:cols], out=Zs)
-            np.einsum("kij,skj->ski", W, Zs, out=Y)
+            np.einsum("kij,kj->ki", W, Zs[0], out=Y[0])  # two 2-operand einsums beat one 's'-batched
+            np.einsum("kij,kj->ki", W, Zs[1], out=Y[1])
             Y[0] += q
             stage_accel(nt, Y[0], Y[1], ut_mid[n] if nodes[r + 1] == 0.5 else ut[n + 1])
             dst = X[cols]
@@ -604,9 +605,8 @@ def _exponential_history(
             dst += lam * Zs[1]
             dst *= h
         np.einsum("sckn,ckn->skn", weights[-1], X, out=Zs)
-        np.einsum("kij,skj->ski", W, Zs, out=Y)
-        q = q + Y[0]
-        v = Y[1].copy()
+        q = q + np.einsum("kij,kj->ki", W, Zs[0])
+        v = np.einsum("kij,kj->ki", W, Zs[1])
         if not np.all(np.isfinite(v)):
             _check_finite(np.stack([q, v]), h)
     stage_accel(nt, q, v, ut[N])
