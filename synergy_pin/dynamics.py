@@ -46,8 +46,13 @@ one of two fixed-step schemes (:func:`integration_method` picks one):
 
   Cost per step: 5 ABA stages instead of 4, plus per signal one ``pin.crba``
   (a Python loop: Pinocchio 4.1 has no batched CRBA), a Cholesky factor and a
-  symmetric eigendecomposition of an nv × nv matrix (batched numpy). About
-  2.5x an RK4 step on z1 with 90 signals (scripts/bench_damping.py).
+  symmetric eigendecomposition of an nv × nv matrix (batched numpy), and
+  ~130 small numpy calls. Measured on z1 (scripts/bench_damping.py): 2.4x an
+  undamped RK4 step with 90 signals (2.3 against 1.0 ms), ~8x with one signal,
+  where Python overhead dominates. So z1 on 300 steps costs ~0.75x its RK4
+  run on 1000 steps; by the same per-step cost, an arm that needs 5000 RK4
+  steps runs on 1000 exponential ones in about half the time, with a fifth of
+  the storage.
 
 Why not the alternatives. A Strang split (exact or implicit-midpoint damping
 half steps around an RK4 step of the rest) is only second order, and in the
