@@ -47,10 +47,10 @@ one of two fixed-step schemes (:func:`integration_method` picks one):
   Cost per step: 5 ABA stages instead of 4, plus per signal one ``pin.crba``
   (a Python loop: Pinocchio 4.1 has no batched CRBA), a Cholesky factor and a
   symmetric eigendecomposition of an nv × nv matrix (batched numpy), and
-  ~130 small numpy calls. Measured on z1 (scripts/bench_damping.py): 2.4x an
-  undamped RK4 step with 90 signals (2.3 against 1.0 ms), ~8x with one signal,
-  where Python overhead dominates. So z1 on 300 steps costs ~0.75x its RK4
-  run on 1000 steps; by the same per-step cost, an arm that needs 5000 RK4
+  ~130 small numpy calls. Measured on z1 (scripts/bench_damping.py): 2.7x an
+  RK4 step with 90 signals (1.7 against 0.65 ms), ~8x with one signal, where
+  Python overhead dominates. So z1's exploration on 300 steps costs ~0.8x its
+  RK4 run on 1000 steps; by the same per-step cost, an arm that needs 5000 RK4
   steps runs on 1000 exponential ones in about half the time, with a fifth of
   the storage.
 
