@@ -30,6 +30,8 @@ from .fileio import atomic_path, check_writable, to_jsonable
 from .robot import Robot
 from .solver import Solution
 from .synergies import SynergySet
+from .solver.reach import PROJECTIONS
+from .tonic import TONIC_MODES
 from .trajectory import Trajectory
 
 __all__ = ["save", "load", "read_metadata", "save_solutions", "FORMAT", "FORMAT_VERSION"]
@@ -68,6 +70,8 @@ def save(syn: SynergySet, path: str | os.PathLike[str]) -> Path:
         "duration": syn.duration,
         "n_steps": syn.n_steps,
         "n_synergies": syn.n_synergies,
+        "tonic": syn.tonic,
+        "projection": syn.projection,
         "info": syn.info,
     }
     arrays: dict[str, Any] = {
@@ -223,6 +227,12 @@ def load(path: str | os.PathLike[str], robot: Robot | None = None, *, adapt: boo
     theta = Trajectory(arrays["t"], arrays["theta_q"], arrays["theta_v"], arrays["theta_a"])
     info = dict(meta.get("info", {}))
     q0 = arrays["q0"]
+    tonic = meta.get("tonic", "none")  # sets written before tonic torques existed are the paper's
+    if tonic not in TONIC_MODES:
+        raise SynergyFileError(f"'{p}' records an unknown tonic mode {tonic!r}; this synergy-pin knows {', '.join(TONIC_MODES)}")
+    projection = meta.get("projection", "l2")  # sets written before weighted projections existed are the paper's
+    if projection not in PROJECTIONS:
+        raise SynergyFileError(f"'{p}' records an unknown projection {projection!r}; this synergy-pin knows {', '.join(PROJECTIONS)}")
     expected = meta["robot"]["fingerprint"]
     if rob.fingerprint != expected:
         if not adapt:
@@ -233,6 +243,7 @@ def load(path: str | os.PathLike[str], robot: Robot | None = None, *, adapt: boo
                 "or 'synergy-pin adapt'"
             )
         # Only Θ carries over (Φ belongs to the old body); record the old body's fingerprint, not rob's.
-        old = SynergySet(rob, arrays["phi"], theta, q0, float(meta["duration"]), info)
+        old = SynergySet(rob, arrays["phi"], theta, q0, float(meta["duration"]), info, tonic, projection)
         return old.adapt(rob).with_info(adapted_from_fingerprint=expected)
-    return SynergySet(rob, arrays["phi"], theta, rob.check_configuration("q0", q0), float(meta["duration"]), info)
+    return SynergySet(rob, arrays["phi"], theta, rob.check_configuration("q0", q0), float(meta["duration"]), info, tonic,
+                      projection)

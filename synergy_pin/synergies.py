@@ -28,7 +28,9 @@ from .exceptions import InvalidInputError
 from .robot import Robot
 from .signals import Signals
 from .solver import Evaluation, Interpolation, ReachSolver, Solution, SolveOptions
+from .solver.reach import check_projection
 from .tasks import HandReach, JointReach, Task
+from .tonic import check_tonic, tonic_torque
 from .trajectory import Trajectory
 from .validation import as_float_array, positive
 
@@ -67,7 +69,12 @@ class SynergySet:
     - ``phi``: (K, N+1, nv) synergies [N·m | N];
     - ``theta``: :class:`Trajectory` of K responses, ``q``/``v``/``a`` (K, N+1, nv);
     - ``q0``: (nv,) start posture [rad | m]; ``duration``: T [s];
-    - ``info``: JSON-friendly provenance (exploration parameters, seed, proto-tasks).
+    - ``info``: JSON-friendly provenance (exploration parameters, seed, proto-tasks);
+    - ``tonic``: the postural torque outside the synergies (see :mod:`synergy_pin.tonic`):
+      ``"none"`` (the paper: ``φ_k = D(θ_k)``), ``"ramp"`` or ``"gravity"``
+      (``φ_k = D(θ_k) − τ_tonic(θ_k)``, the phasic part);
+    - ``projection``: the metric in which reaches project their ideal torque onto Φ:
+      ``"l2"`` (the paper) or ``"inertia"`` (see :data:`synergy_pin.solver.reach.PROJECTIONS`).
 
     Build with :meth:`explore` (forward dynamics of given torques) or
     :meth:`from_responses` (inverse dynamics of given trajectories). A set never
@@ -80,6 +87,12 @@ class SynergySet:
     q0: NDArray[np.float64]
     duration: float
     info: dict[str, Any] = field(default_factory=dict)
+    tonic: str = "none"
+    projection: str = "l2"
+
+    def __post_init__(self) -> None:
+        check_tonic(self.tonic)
+        check_projection(self.projection)
 
     # ------------------------------------------------------------ construction
     @classmethod
@@ -91,12 +104,16 @@ class SynergySet:
         duration: float | None = None,
         *,
         info: dict[str, Any] | None = None,
+        tonic: str = "none",
+        projection: str = "l2",
     ) -> "SynergySet":
-        """Full exploration set: Φ0 = ``torques``, Θ0 = their forward dynamics from rest at q0.
+        """Full exploration set: Θ0 = the forward dynamics of ``torques`` from rest at q0,
+        Φ0 = ``torques`` (minus their responses' tonic torque, for ``tonic`` other than ``"none"``).
 
         ``torques``: a :class:`~synergy_pin.signals.Signals` or an array
         (K, N+1, nv) [N·m]; ``duration`` T [s] (default: the signals', else 1 s).
         """
+        check_tonic(tonic)
         meta: dict[str, Any] = dict(info or {})
         start: ArrayLike | None
         u: ArrayLike
@@ -115,15 +132,21 @@ class SynergySet:
         T = positive("duration", T)
         q_start = robot.q0 if start is None else robot.check_configuration("q0", start)
         theta = simulate(robot, u, q_start, T)
-        return cls(robot, u, theta, q_start.copy(), T, meta)
+        tau = tonic_torque(robot, tonic, theta.q, q_start)
+        return cls(robot, u if tau is None else u - tau, theta, q_start.copy(), T, meta, tonic, projection)
 
     @classmethod
     def from_responses(
-        cls, robot: Robot, theta: Trajectory, q0: ArrayLike, *, info: dict[str, Any] | None = None
+        cls, robot: Robot, theta: Trajectory, q0: ArrayLike, *, info: dict[str, Any] | None = None,
+        tonic: str = "none", projection: str = "l2",
     ) -> "SynergySet":
-        """Synergies from responses: Φ = D(Θ) (exact when Θ̇, Θ̈ are exact derivatives)."""
+        """Synergies from responses: Φ = D(Θ) − τ_tonic(Θ) (exact when Θ̇, Θ̈ are exact derivatives)."""
+        start = robot.check_configuration("q0", q0).copy()
         phi = inverse_dynamics(robot, theta.q, theta.v, theta.a)
-        return cls(robot, phi, theta, robot.check_configuration("q0", q0).copy(), theta.duration, dict(info or {}))
+        tau = tonic_torque(robot, check_tonic(tonic), theta.q, start)
+        if tau is not None:
+            phi = phi - tau
+        return cls(robot, phi, theta, start, theta.duration, dict(info or {}), tonic, projection)
 
     def adapt(self, robot: Robot) -> "SynergySet":
         """The same responses Θ on a new body: Φ = D_new(Θ).
@@ -135,7 +158,11 @@ class SynergySet:
         """
         info = dict(self.info)
         info["adapted_from_fingerprint"] = self.robot.fingerprint
-        return SynergySet.from_responses(robot, self.theta, self.q0, info=info)
+        return SynergySet.from_responses(robot, self.theta, self.q0, info=info, tonic=self.tonic, projection=self.projection)
+
+    def with_projection(self, projection: str) -> "SynergySet":
+        """The same synergies and responses, projecting in another metric (see ``projection``)."""
+        return dataclasses.replace(self, projection=check_projection(projection))
 
     def with_info(self, **extra: Any) -> "SynergySet":
         """The same set with ``extra`` entries added to ``info`` (the factorisations are shared, not rebuilt)."""
@@ -154,7 +181,7 @@ class SynergySet:
         if sel.min() < -self.n_synergies or sel.max() >= self.n_synergies:
             raise InvalidInputError(f"subset indices must lie in [0, {self.n_synergies}); got {sel.tolist()}")
         info = {**self.info, "subset_of": self.n_synergies}
-        return SynergySet(self.robot, self.phi[sel], self.theta[sel], self.q0, self.duration, info)
+        return SynergySet(self.robot, self.phi[sel], self.theta[sel], self.q0, self.duration, info, self.tonic, self.projection)
 
     # -------------------------------------------------------------- properties
     @property
@@ -176,7 +203,8 @@ class SynergySet:
         Hand targets on ``mode="auto"`` are solved the way the set was developed
         (``info["development"]["mode"]``), else by the arm's redundancy.
         """
-        return ReachSolver(self.robot, self.phi, self.theta, self.q0, self.duration, hand_mode=_hand_mode(self.info))
+        return ReachSolver(self.robot, self.phi, self.theta, self.q0, self.duration, hand_mode=_hand_mode(self.info),
+                           tonic=self.tonic, projection=self.projection)
 
     # ------------------------------------------------------------------ solving
     def solve(

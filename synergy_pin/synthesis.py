@@ -162,7 +162,8 @@ def reduce(
         tr = full.interpolate(proto_targets).trajectory
         meta["proto_tasks"] = np.asarray(proto_targets, dtype=float).tolist()
     meta["n_exploration_signals"] = full.n_synergies
-    return SynergySet.from_responses(full.robot, Trajectory(full.t, tr.q, tr.v, tr.a), full.q0, info=meta)
+    return SynergySet.from_responses(full.robot, Trajectory(full.t, tr.q, tr.v, tr.a), full.q0, info=meta, tonic=full.tonic,
+                                     projection=full.projection)
 
 
 def adapt(syn: SynergySet, robot: Robot) -> SynergySet:
@@ -209,11 +210,18 @@ class Development:
     seed: int = 0
     mode: str = "posture"
     full_error_map: NDArray[np.float64] | None = None
+    objective: str = "projection"
+    optimizations: tuple["ProtoOptimization", ...] = ()
+    final: int = -1  # index of the step whose proto-tasks made ``synergies``
+
+    @property
+    def final_step(self) -> DevelopmentStep:
+        return self.steps[self.final]
     forward_error_map: NDArray[np.float64] | None = None
 
     @property
     def converged(self) -> bool:
-        return self.steps[-1].mean_error < self.target_error
+        return self.final_step.mean_error < self.target_error
 
     def history(self) -> list[dict[str, Any]]:
         """JSON-friendly history: per step the proto-tasks, mean and max error, the map."""
@@ -242,13 +250,15 @@ class Development:
             "target_error": self.target_error,
             "max_synergies": self.max_synergies,
             "grid_size": self.grid.size,
-            "mean_err_projection": self.steps[-1].mean_error,
-            "max_err_projection": self.steps[-1].max_error,
+            "mean_err_projection": self.final_step.mean_error,
+            "max_err_projection": self.final_step.max_error,
             "history_mean": [s.mean_error for s in self.steps],
+            "objective": self.objective,
+            "optimizations": [o.record() for o in self.optimizations],
         }
 
     def summary(self) -> dict[str, Any]:
-        last = self.steps[-1]
+        last = self.final_step
         out: dict[str, Any] = {
             "n_synergies": last.n_synergies,
             "n_exploration_signals": self.synergies.info.get("n_exploration_signals"),
@@ -268,6 +278,65 @@ class Development:
         return out
 
 
+#: What development lowers and stops on (see :func:`develop`), with the unit of ``target_error``.
+OBJECTIVES = {
+    "projection": "N·m·s^½ (err_P, the paper's)",
+    "relative": "dimensionless (err_P over the ideal torque's norm, in the projection's metric)",
+    "landing": "m (where the simulated hand ends, from the target)",
+}
+
+
+@dataclass(frozen=True)
+class ProtoOptimization:
+    """One continuous optimisation of P proto-tasks: their targets before and after, and the grid's mean error."""
+
+    n_synergies: int
+    before: NDArray[np.float64]
+    after: NDArray[np.float64]
+    mean_before: float
+    mean_after: float
+    evaluations: int
+    seconds: float
+
+    def record(self) -> dict[str, Any]:
+        return {
+            "n_synergies": self.n_synergies,
+            "targets_before": self.before.tolist(),
+            "targets_after": self.after.tolist(),
+            "mean_before": self.mean_before,
+            "mean_after": self.mean_after,
+            "evaluations": self.evaluations,
+            "seconds": self.seconds,
+        }
+
+
+class _Grid:
+    """The development grid as the objective sees it: per-target errors of a reduced set."""
+
+    def __init__(self, full: SynergySet, g: WorkspaceGrid, how: str, objective: str, idx: NDArray[np.intp] | None = None) -> None:
+        self.full, self.how, self.objective = full, how, objective
+        self.idx = np.arange(g.size) if idx is None else idx
+        self.targets = (g.p if how == "hand" else g.q)[self.idx]
+        self.options = SolveOptions(verify=objective == "landing", best_fit=True)
+        if how == "hand":
+            self.batch = full.solver.batch(full.solver.goals([HandReach(p, mode="hand") for p in self.targets]))
+        else:
+            self.batch = full.solver.joint_batch(self.targets)
+
+    def reduced(self, protos: NDArray[np.float64]) -> SynergySet:
+        return reduce(full=self.full, **({"hand_targets": protos} if self.how == "hand" else {"proto_targets": protos}))
+
+    def errors(self, syn: SynergySet) -> NDArray[np.float64]:
+        ev = syn.solver.evaluate_batch(self.batch, self.options)
+        if self.objective == "landing":
+            assert ev.hand_error is not None
+            return ev.hand_error
+        if self.objective == "relative":
+            assert ev.relative_error is not None
+            return ev.relative_error
+        return ev.err_projection
+
+
 def develop(
     full: SynergySet,
     *,
@@ -278,23 +347,40 @@ def develop(
     seed: int = 0,
     n_initial: int = 2,
     mode: str = "auto",
+    objective: str = "projection",
+    optimize: bool = False,
     on_step: Callable[[DevelopmentStep], None] | None = None,
 ) -> Development:
     """Grow a reduced synergy set from ``full`` until the mean grid error < ``target_error``.
 
     The first ``n_initial`` proto-tasks are grid targets drawn with ``seed``;
-    each later one is the grid target with the highest projection error of the
-    current set. Stops at ``max_synergies`` at the latest. ``on_step`` is called
-    after every evaluation (e.g. to advance a progress bar).
+    each later one is the grid target with the highest error of the current
+    set (the paper's greedy placement). Stops at ``max_synergies`` at the
+    latest. ``on_step`` is called after every evaluation (e.g. to advance a
+    progress bar).
 
     ``mode``: ``"posture"`` poses every proto-task and grid target as a joint
     posture (the paper; on a redundant arm the postures come from inverse
     kinematics from q0); ``"hand"`` poses them as hand targets solved in hand
     space, so the synergies resolve the redundancy; ``"auto"`` (default) is
     ``"hand"`` on arms redundant for their task axes, ``"posture"`` otherwise.
+
+    ``objective``: the per-target error the greedy placement and the stop use,
+    one of :data:`OBJECTIVES` (``target_error`` is in its unit): the paper's
+    projection error, the relative projection error, or the landing error of
+    the simulated reach (one batched simulation of the grid per step).
+
+    ``optimize``: after the greedy placement, move the proto-tasks continuously
+    (L-BFGS-B on the mean error of a quarter of the grid, from scipy) to reach
+    the target with fewer synergies: starting one below the greedy count, as
+    long as the optimised set still meets the target on the whole grid. If the
+    greedy placement missed the target, its final proto-tasks are optimised to
+    lower the error instead. The result is never worse than the greedy one.
     """
     tol = positive("target error", target_error)
     cap = count("max synergies", max_synergies, 1)
+    if objective not in OBJECTIVES:
+        raise InvalidInputError(f"development objective {objective!r} is unknown; choose one of {', '.join(OBJECTIVES)}")
     how = development_mode(full.robot, mode)
     g = grid if grid is not None else workspace_grid(full.robot, grid_size, seed=seed, mode=how)
     if g.size < 2:
@@ -303,18 +389,16 @@ def develop(
     chosen = list(rng.choice(g.size, size=min(n_initial, cap, g.size), replace=False))
     steps: list[DevelopmentStep] = []
     added: int | None = None
-    # Hand targets resolve once (their IK start postures do not depend on the reduced set).
-    hand_batch = full.solver.batch(full.solver.goals([HandReach(p, mode="hand") for p in g.p])) if how == "hand" else None
+    whole = _Grid(full, g, how, objective)
+    sets: list[SynergySet] = []
     while True:
-        if hand_batch is None:
-            reduced = reduce(full, g.q[chosen])
-            errs = reduced.evaluate(g.q).err_projection
-            step = DevelopmentStep(g.q[chosen].copy(), errs, added)
-        else:
-            reduced = reduce(full, hand_targets=g.p[chosen])
-            errs = _evaluate_batch(reduced, hand_batch).err_projection
-            step = DevelopmentStep(reduced.theta.q[:, -1].copy(), errs, added, g.p[chosen].copy())
+        protos = (g.p if how == "hand" else g.q)[chosen]
+        reduced = whole.reduced(protos)
+        errs = whole.errors(reduced)
+        final_q = reduced.theta.q[:, -1].copy() if how == "hand" else g.q[chosen].copy()
+        step = DevelopmentStep(final_q, errs, added, g.p[chosen].copy() if how == "hand" else None)
         steps.append(step)
+        sets.append(reduced)
         if on_step is not None:
             on_step(step)
         if step.mean_error < tol or len(chosen) >= cap:
@@ -323,8 +407,94 @@ def develop(
         masked[chosen] = -np.inf
         added = int(np.argmax(masked))
         chosen.append(added)
-    dev = Development(reduced, g, tuple(steps), tol, cap, int(seed), how)
+    optimizations: list[ProtoOptimization] = []
+    if optimize:
+        reduced, extra = _optimize_protos(full, g, how, objective, tol, steps, sets, seed)
+        for opt_step, opt in extra:
+            steps.append(opt_step)
+            optimizations.append(opt)
+            if on_step is not None:
+                on_step(opt_step)
+    final = len(steps) - 1 if not optimizations else _best_step(steps, reduced, optimizations)
+    dev = Development(reduced, g, tuple(steps), tol, cap, int(seed), how, objective=objective,
+                      optimizations=tuple(optimizations), final=final)
     return dataclasses.replace(dev, synergies=reduced.with_info(development=dev.record()))
+
+
+def _optimize_protos(
+    full: SynergySet, g: WorkspaceGrid, how: str, objective: str, tol: float,
+    steps: list[DevelopmentStep], sets: list[SynergySet], seed: int,
+) -> tuple[SynergySet, list[tuple[DevelopmentStep, ProtoOptimization]]]:
+    """Continuous optimisation of the greedy proto-tasks (see :func:`develop`)."""
+    import time as _time
+
+    from scipy.optimize import minimize
+
+    rng = np.random.default_rng(seed + 17)
+    sub = np.sort(rng.choice(g.size, size=max(2, g.size // 4), replace=False))
+    part = _Grid(full, g, how, objective, sub)
+    whole = _Grid(full, g, how, objective)
+    if how == "hand":
+        axes = list(full.robot.task_axes)
+        lo = g.p[:, axes].min(axis=0)
+        hi = g.p[:, axes].max(axis=0)
+    else:
+        axes = list(range(full.robot.nv))
+        lo, hi = full.robot.workspace_box()
+    greedy = steps[-1]
+    best_set = sets[-1]
+    out: list[tuple[DevelopmentStep, ProtoOptimization]] = []
+    converged = greedy.mean_error < tol
+    # Counts to try: below the greedy count while the target holds, or the greedy count itself.
+    counts = [greedy.n_synergies - 1] if converged else [greedy.n_synergies]
+    while counts:
+        P = counts.pop()
+        base = next(s for s in steps if s.n_synergies == P)  # the greedy placement's first P proto-tasks
+        start = (base.proto_hand if how == "hand" else base.proto_tasks)
+        assert start is not None
+        x0 = start[:, axes].ravel()
+        template = start.copy()
+        scale = np.tile(hi - lo, P)
+
+        def unpack(z: NDArray[np.float64]) -> NDArray[np.float64]:
+            t = template.copy()
+            t[:, axes] = np.clip(z * scale + np.tile(lo, P), np.tile(lo, P), np.tile(hi, P)).reshape(P, len(axes))
+            return t
+
+        evals = [0]
+
+        def f(z: NDArray[np.float64]) -> float:
+            evals[0] += 1
+            return float(np.log(np.mean(part.errors(part.reduced(unpack(z))))))
+
+        t0 = _time.perf_counter()
+        z0 = (x0 - np.tile(lo, P)) / scale
+        res = minimize(f, z0, method="L-BFGS-B", bounds=[(0.0, 1.0)] * z0.size,
+                       options={"maxfun": 15 * (z0.size + 1), "eps": 1e-4})
+        after = unpack(res.x)
+        cand = whole.reduced(after)
+        errs = whole.errors(cand)
+        before_mean = base.mean_error
+        if errs.mean() >= before_mean:  # never worse than where it started
+            after, cand, errs = start, sets[steps.index(base)], base.error_map
+        opt = ProtoOptimization(P, start, after, before_mean, float(errs.mean()), evals[0], _time.perf_counter() - t0)
+        final_q = cand.theta.q[:, -1].copy() if how == "hand" else after.copy()
+        step = DevelopmentStep(final_q, errs, None, after.copy() if how == "hand" else None)
+        out.append((step, opt))
+        if converged and errs.mean() < tol:
+            best_set = cand
+            if P - 1 >= 1:
+                counts.append(P - 1)
+        elif not converged and errs.mean() < greedy.mean_error:
+            best_set = cand
+    return best_set, out
+
+
+def _best_step(steps: list[DevelopmentStep], synergies: SynergySet, optimizations: list[ProtoOptimization]) -> int:
+    """Index of the step that made ``synergies``: the lowest-error step with its count."""
+    n = synergies.n_synergies
+    cands = [i for i, s in enumerate(steps) if s.n_synergies == n]
+    return min(cands, key=lambda i: steps[i].mean_error)
 
 
 def _evaluate_batch(syn: SynergySet, batch: ReachBatch, options: SolveOptions = _EVALUATE, chunk: int = 512) -> Evaluation:
@@ -435,13 +605,16 @@ class Synthesis:
     seconds: dict[str, float]
 
 
-def explore(robot: Robot, exploration: Exploration = Exploration(), *, seed: int = 0) -> tuple[Signals, SynergySet]:
-    """Exploration signals of the requested kind and the full set they give."""
+def explore(
+    robot: Robot, exploration: Exploration = Exploration(), *, seed: int = 0, tonic: str = "none"
+) -> tuple[Signals, SynergySet]:
+    """Exploration signals of the requested kind and the full set they give (with ``tonic``, see
+    :mod:`synergy_pin.tonic`: its synergies are then the phasic part of the signals)."""
     sig = signal_kinds.generate(
         exploration.kind, robot, exploration.n_signals, duration=exploration.duration,
         n_steps=exploration.n_steps, seed=seed, path=exploration.path, **exploration.options,
     )
-    return sig, SynergySet.explore(robot, sig)
+    return sig, SynergySet.explore(robot, sig, tonic=tonic)
 
 
 def synthesize(
@@ -451,6 +624,7 @@ def synthesize(
     *,
     seed: int = 0,
     held_out: int = 25,
+    tonic: str = "none",
     explored: tuple[Signals, SynergySet] | None = None,
     on_stage: Callable[[str], None] | None = None,
     on_step: Callable[[DevelopmentStep], None] | None = None,
@@ -458,8 +632,9 @@ def synthesize(
     """Explore, develop and check a synergy set on ``robot``: the pipeline of ``synergy-pin synthesize``.
 
     ``held_out``: number of forward-checked reaches off the grid (0 skips the
-    report); ``explored``: signals and full set from an earlier :func:`explore`,
-    to reuse; ``on_stage`` is told each stage as it starts, ``on_step`` each
+    report); ``tonic``: the postural torque left outside the synergies
+    (:mod:`synergy_pin.tonic`); ``explored``: signals and full set from an
+    earlier :func:`explore`, to reuse; ``on_stage`` is told each stage as it starts, ``on_step`` each
     development step.
     """
     count("number of held-out reaches", held_out, 0)
@@ -468,7 +643,7 @@ def synthesize(
     if explored is None:
         if on_stage:
             on_stage("explore")
-        sig, full = explore(robot, exploration, seed=seed)
+        sig, full = explore(robot, exploration, seed=seed, tonic=tonic)
     else:
         sig, full = explored
     times["explore"] = time.perf_counter() - t0

@@ -110,33 +110,47 @@ class Projector:
     ordinary least-squares problem on rows scaled by √w.
     ``coef`` maps the coordinates ``Uᵀy`` to ``beta``. We factor the scaled
     Φ once by a thin SVD (singular values below ``rtol · s_max`` dropped).
+
+    With a ``metric`` W (nv, nv), the norm is ``∫ ||W (ũ - Φb)||² dt`` instead
+    (e.g. W = M(q0)⁻¹: torque errors counted by the accelerations they cause).
     """
 
     sqrt_w: NDArray[np.float64]  # (N+1, 1)
     U: NDArray[np.float64]  # (L, r), L = (N+1) nv
     coef: NDArray[np.float64]  # (K, r): beta = coef @ (U.T y)
+    metric: NDArray[np.float64] | None = None  # (nv, nv)
 
     @classmethod
-    def build(cls, phi: NDArray[np.float64], weights: NDArray[np.float64], rtol: float | None = None) -> "Projector":
+    def build(
+        cls, phi: NDArray[np.float64], weights: NDArray[np.float64], rtol: float | None = None,
+        metric: NDArray[np.float64] | None = None,
+    ) -> "Projector":
         K = phi.shape[0]
         sqrt_w = np.sqrt(weights)[:, None]
-        A = (phi * sqrt_w).reshape(K, -1).T  # (L, K)
+        X = phi if metric is None else phi @ metric.T
+        A = (X * sqrt_w).reshape(K, -1).T  # (L, K)
         U, s, Vt = scipy.linalg.svd(A, full_matrices=False)
         tol = (rtol if rtol is not None else max(A.shape) * np.finfo(float).eps) * (s[0] if s.size else 0.0)
         r = int(np.sum(s > tol))
-        return cls(sqrt_w, np.ascontiguousarray(U[:, :r]), (Vt[:r].T / s[:r]))
+        return cls(sqrt_w, np.ascontiguousarray(U[:, :r]), (Vt[:r].T / s[:r]), metric)
 
     def project(self, u: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``beta`` (M, K) and ``err_P`` (M,) [N·m·s^½] for torques u (M, N+1, nv).
 
-        ``err_P = sqrt(∫ ||ũ - Φb||² dt)``. By orthogonality it equals
-        ``sqrt(||y||² - ||Uᵀy||²)``; that saves a second pass over U. The
-        difference carries an absolute error of a few ε·||y||², so residuals
-        below 1e-5 of ||y|| (where that could exceed 1e-5 relative) are
+        ``err_P = sqrt(∫ ||ũ - Φb||² dt)`` (in the metric, when there is one). By
+        orthogonality it equals ``sqrt(||y||² - ||Uᵀy||²)``; that saves a second
+        pass over U. The difference carries an absolute error of a few ε·||y||², so
+        residuals below 1e-5 of ||y|| (where that could exceed 1e-5 relative) are
         recomputed explicitly as ``||y - U Uᵀ y||``.
         """
+        beta, err, _ = self.project_with_norm(u)
+        return beta, err
+
+    def project_with_norm(self, u: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`project`, and ``sqrt(∫ ||ũ||² dt)`` (M,) in the same metric (for relative errors)."""
         M = u.shape[0]
-        y = (u * self.sqrt_w).reshape(M, -1)  # (M, L)
+        x = u if self.metric is None else u @ self.metric.T
+        y = (x * self.sqrt_w).reshape(M, -1)  # (M, L)
         c = y @ self.U  # (M, r)
         yy = np.einsum("ij,ij->i", y, y)
         err2 = yy - np.einsum("ij,ij->i", c, c)
@@ -145,4 +159,4 @@ class Projector:
         if np.any(small):
             ys, cs = y[small], c[small]
             err[small] = np.linalg.norm(ys - cs @ self.U.T, axis=1)
-        return c @ self.coef.T, err
+        return c @ self.coef.T, err, np.sqrt(yy)

@@ -9,12 +9,13 @@ from typing import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from ..dynamics import simulate
+from ..dynamics import mass_matrix, simulate
 from ..exceptions import InvalidInputError
 from ..limits import JointLimits, TorqueLimits
 from ..robot import Robot
 from ..tasks import Goal, HandReach, Task
 from ..tasks.conditions import START_ROWS, Row
+from ..tonic import check_tonic, tonic_torque
 from ..trajectory import Trajectory, trapezoid_weights
 from .batch import ReachBatch, group_goals
 from .hand import CRITERIA, hand_metric, solve_hand, solve_hand_batch
@@ -25,7 +26,23 @@ from .refine import DEFAULT_TOL, RefineTargets, Refinement, refine
 from .solution import Evaluation, Solution
 from .steps import ForwardCheck, Interpolation, Projection, forward_check, ideal_torques, interpolate, project
 
-__all__ = ["ReachSolver", "ReachResult", "SolveOptions", "PLAN_MARGIN"]
+__all__ = ["ReachSolver", "ReachResult", "SolveOptions", "PLAN_MARGIN", "PROJECTIONS", "check_projection"]
+
+#: The projection's metric: how torque errors are counted when the synergies are mixed.
+#:
+#: - ``"l2"``: ``∫‖ũ − Φβ‖² dt``, the paper's;
+#: - ``"inertia"``: ``∫‖M(q0)⁻¹(ũ − Φβ)‖² dt``: a torque error δu moves the arm by
+#:   about M⁻¹δu, so errors on light distal joints count for more. On the 3-DOF
+#:   planar arm (hand-space development, 14 synergies, 25 held-out 8-20 cm reaches)
+#:   it lands within 2.1 mm on average against 14.2 mm for L2; M along the plan
+#:   gives 2.9 mm at ~25x the cost, and M⁻² 53 mm (scripts/ablation.py re-measures).
+PROJECTIONS = ("l2", "inertia")
+
+
+def check_projection(name: str) -> str:
+    if name not in PROJECTIONS:
+        raise InvalidInputError(f"projection {name!r} is unknown; choose one of {', '.join(PROJECTIONS)}")
+    return name
 
 #: Margin [rad | m] the constrained plan keeps from each joint limit (at most 5 % of the joint's range).
 PLAN_MARGIN = 0.005
@@ -84,6 +101,7 @@ class ReachResult:
     within_limits: NDArray[np.bool_]
     open_loop: ForwardCheck | None = None
     refinement: Refinement | None = None
+    tonic: NDArray[np.float64] | None = None  # (M, N+1, nv) tonic torques outside the synergies
 
     @property
     def beta(self) -> NDArray[np.float64]:
@@ -94,7 +112,10 @@ class ReachResult:
         """One :class:`Solution` per task of the batch."""
         b, interp, proj, fwd = self.batch, self.interpolation, self.projection, self.forward
         beta = self.beta
-        torques = fwd.torques if fwd is not None else combine(beta, phi)
+        if fwd is not None:
+            torques = fwd.torques
+        else:
+            torques = combine(beta, phi) if self.tonic is None else combine(beta, phi) + self.tonic
         plan = interp.trajectory
         t = plan.t
         assert interp.q_final is not None and interp.limits_active is not None
@@ -153,10 +174,16 @@ class ReachSolver:
         q0: NDArray[np.float64],
         duration: float,
         hand_mode: str = "auto",
+        tonic: str = "none",
+        projection: str = "l2",
     ) -> None:
         self.robot, self.phi, self.theta, self.q0, self.duration = robot, phi, theta, q0, duration
         #: How ``HandReach(mode="auto")`` tasks are solved with this set: as it was developed.
         self.hand_mode = hand_mode
+        #: The tonic torque outside the synergies (:mod:`synergy_pin.tonic`); Φ is the phasic part.
+        self.tonic = check_tonic(tonic)
+        #: The projection's metric: "l2" (the paper) or "inertia" (M(q0)⁻¹, see :data:`PROJECTIONS`).
+        self.projection = check_projection(projection)
         self._interpolators: dict[tuple[Row, ...], Interpolator] = {}
         self._metrics: dict[str, NDArray[np.float64] | None] = {}
         self._rest: dict[tuple[Row, ...], NDArray[np.float64]] = {}
@@ -173,8 +200,15 @@ class ReachSolver:
         return trapezoid_weights(self.duration, self.theta.n_steps)
 
     @cached_property
+    def metric_matrix(self) -> NDArray[np.float64] | None:
+        """W (nv, nv) of the projection's metric, ``None`` for the paper's L2."""
+        if self.projection == "l2":
+            return None
+        return np.linalg.inv(mass_matrix(self.robot, self.q0))
+
+    @cached_property
     def projector(self) -> Projector:
-        return Projector.build(self.phi, self.weights)
+        return Projector.build(self.phi, self.weights, metric=self.metric_matrix)
 
     @cached_property
     def plan_limits(self) -> JointLimits:
@@ -187,7 +221,7 @@ class ReachSolver:
         lim: TorqueLimits = self.robot.torque_limits
         if lim.is_empty:
             return None
-        return torque_bounds(self.phi, self.weights, lim, self.theta.t)
+        return torque_bounds(self.phi, self.weights, lim, self.theta.t, self.metric_matrix)
 
     def metric(self, criterion: str) -> NDArray[np.float64] | None:
         if criterion not in self._metrics:
@@ -297,29 +331,48 @@ class ReachSolver:
             self._rest[rows] = constraint_matrix(self.theta.q, self.theta.v, self.q0, rows)
         return self._rest[rows]
 
-    def project(self, u_tilde: NDArray[np.float64], options: SolveOptions = SolveOptions()) -> Projection:
-        """Step 3, within the torque limits when asked."""
-        proj = project(self.projector, u_tilde)
+    def project(
+        self, u_tilde: NDArray[np.float64], options: SolveOptions = SolveOptions(), tonic: NDArray[np.float64] | None = None
+    ) -> Projection:
+        """Step 3, within the torque limits when asked.
+
+        ``u_tilde`` (M, N+1, nv): the ideal torques ũ; ``tonic`` (M, N+1, nv): their tonic
+        part, which the synergies do not carry (they project ``ũ − τ_tonic``, and
+        the limits bound ``τ_tonic + Φβ``).
+        """
+        phasic = u_tilde if tonic is None else u_tilde - tonic
+        proj = project(self.projector, phasic, self.phi)
         tb = self.torque_bounds if options.torque_limits else None
         lim = self.robot.torque_limits
         saturated = ~lim.inside(u_tilde, axis=1) if not lim.is_empty else np.zeros(u_tilde.shape[0], dtype=bool)
         if tb is None:
-            return replace(proj, saturated=saturated)
-        over = np.flatnonzero(~lim.inside(combine(proj.beta, self.phi), axis=1))
+            return replace(proj, torques_ideal=u_tilde, saturated=saturated)
+        u = combine(proj.beta, self.phi)
+        over = np.flatnonzero(~lim.inside(u if tonic is None else u + tonic, axis=1))
         if over.size == 0:
-            return replace(proj, saturated=saturated)
+            return replace(proj, torques_ideal=u_tilde, saturated=saturated)
         beta, err = proj.beta.copy(), proj.err_projection.copy()
+        assert proj.err_metric is not None
+        err_m = proj.err_metric.copy()
         limited = np.zeros(u_tilde.shape[0], dtype=bool)
         for i in over:
-            b_i, e_i, act = within_torque_limits(tb, u_tilde[i], beta[i])
+            b_i, e_i, act = within_torque_limits(tb, phasic[i], beta[i], None if tonic is None else tonic[i])
             if act:
-                beta[i], err[i], limited[i] = b_i, e_i, True
-        return Projection(beta, u_tilde, err, limited, saturated)
+                beta[i], err_m[i], limited[i] = b_i, e_i, True
+                r = (phasic[i] - combine(b_i[None], self.phi)[0]) * self.projector.sqrt_w
+                err[i] = float(np.sqrt(np.sum(r * r)))
+        return Projection(beta, u_tilde, err, limited, saturated, err_m, proj.norm_metric)
+
+    def actuation(self, beta: NDArray[np.float64], tonic: NDArray[np.float64] | None) -> NDArray[np.float64]:
+        """The torques applied: ``τ_tonic + Φβ`` (M, N+1, nv) [N·m]."""
+        u = combine(beta, self.phi)
+        return u if tonic is None else u + tonic
 
     def run(self, batch: ReachBatch, options: SolveOptions = SolveOptions()) -> ReachResult:
         """All steps for one batch, as ``options`` ask."""
         interp = self.interpolate(batch, options)
-        proj = self.project(ideal_torques(self.robot, interp), options)
+        tonic = tonic_torque(self.robot, self.tonic, interp.trajectory.q, self.q0)
+        proj = self.project(ideal_torques(self.robot, interp), options, tonic)
         fwd = None
         open_loop = None
         refinement = None
@@ -327,7 +380,7 @@ class ReachSolver:
         hand_goal = np.where(batch.hand_space[:, None], batch.hand, np.nan)
         if options.verify or options.refine:
             assert interp.q_final is not None
-            u = combine(proj.beta, self.phi)
+            u = self.actuation(proj.beta, tonic)
             sim = simulate(self.robot, u, self.q0, self.duration)
             fwd = forward_check(self.robot, sim, u, interp.q_final, hand_goal if batch.hand_space.any() else None)
         if options.refine:
@@ -337,16 +390,16 @@ class ReachSolver:
                 self.robot, self.phi, self.q0, self.duration, proj.beta, fwd.trajectory, targets,
                 torque=self.torque_bounds if options.torque_limits else None,
                 joint_limits=self.robot.joint_limits if options.joint_limits else None,
-                tol=options.refine_tol, max_iter=options.refine_max_iter,
+                tol=options.refine_tol, max_iter=options.refine_max_iter, tonic=tonic,
             )
             open_loop = fwd
             hand_all = np.where(batch.is_hand[:, None], batch.hand, np.nan)
-            fwd = forward_check(self.robot, refinement.forward, combine(refinement.beta, self.phi), interp.q_final, hand_all)
+            fwd = forward_check(self.robot, refinement.forward, self.actuation(refinement.beta, tonic), interp.q_final, hand_all)
         lim = self.robot.joint_limits
         inside = lim.inside(interp.trajectory.q, axis=1)
         if fwd is not None:
             inside = inside & lim.inside(fwd.trajectory.q, axis=1)
-        return ReachResult(batch, interp, proj, fwd, inside, open_loop, refinement)
+        return ReachResult(batch, interp, proj, fwd, inside, open_loop, refinement, tonic)
 
     def solve(self, tasks: Sequence[Task], options: SolveOptions = SolveOptions()) -> list[Solution]:
         """Solutions in the order of ``tasks``; tasks with different conditions run as separate batches."""
@@ -379,11 +432,12 @@ class ReachSolver:
         return self._evaluate(batch, options, chunk)
 
     def _evaluate(self, batch: ReachBatch, options: SolveOptions, chunk: int) -> Evaluation:
-        parts: dict[str, list[NDArray[np.float64]]] = {"i": [], "p": [], "f": [], "e": [], "h": [], "s": []}
+        parts: dict[str, list[NDArray[np.float64]]] = {"i": [], "p": [], "f": [], "e": [], "h": [], "s": [], "r": []}
         for s in range(0, batch.size, chunk):
             res = self.run(batch.take(slice(s, s + chunk)), options)
             parts["i"].append(res.interpolation.err_interpolation)
             parts["p"].append(res.projection.err_projection)
+            parts["r"].append(res.projection.relative_error)
             if res.forward is not None:
                 parts["f"].append(res.forward.err_forward)
                 parts["e"].append(res.forward.err_forward_ee)
@@ -391,4 +445,4 @@ class ReachSolver:
                 parts["s"].append(res.forward.hand_speed)
         cat = {k: np.concatenate(v) if v else None for k, v in parts.items()}
         assert cat["i"] is not None and cat["p"] is not None
-        return Evaluation(cat["i"], cat["p"], cat["f"], cat["e"], cat["h"], cat["s"])
+        return Evaluation(cat["i"], cat["p"], cat["f"], cat["e"], cat["h"], cat["s"], cat["r"])

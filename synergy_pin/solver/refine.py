@@ -123,12 +123,20 @@ def refine(
     joint_limits: JointLimits | None,
     tol: float = DEFAULT_TOL,
     max_iter: int = 8,
+    tonic: NDArray[np.float64] | None = None,
 ) -> Refinement:
     """Refine M mixes ``beta0`` (M, K) whose open-loop simulation is ``forward0``.
 
-    ``torque``: bounds on Φβ (``None``: unbounded); ``joint_limits``: bounds on the
-    simulated path (``None``: unbounded). Returns the best iterate of each reach.
+    ``torque``: bounds on the actuation (``None``: unbounded); ``joint_limits``: bounds on
+    the simulated path (``None``: unbounded); ``tonic``: (M, N+1, nv) [N·m] tonic torques
+    added to each mix (the actuation is ``τ_tonic + Φβ``; ``None``: zero). Returns the
+    best iterate of each reach.
     """
+
+    def actuation(b: NDArray[np.float64], rows: NDArray[np.intp]) -> NDArray[np.float64]:
+        u = combine(b, phi)
+        return u if tonic is None else u + tonic[rows]
+
     M, K = beta0.shape
     nv = robot.nv
     gram = _gram(phi, duration)
@@ -152,7 +160,7 @@ def refine(
         if jac_idx.size:
             eps = _fd_steps(phi, beta[jac_idx])
             pert = beta[jac_idx][:, None, :] + eps[:, :, None] * np.eye(K)[None]
-            sim = simulate(robot, combine(pert.reshape(-1, K), phi), q0, duration)
+            sim = simulate(robot, actuation(pert.reshape(-1, K), np.repeat(jac_idx, K)), q0, duration)
             fq = sim.q.reshape(jac_idx.size, K, *sim.q.shape[1:])
             fv = sim.v.reshape(jac_idx.size, K, *sim.v.shape[1:])
             for row, i in enumerate(jac_idx):
@@ -166,8 +174,10 @@ def refine(
             Jr, Sq = S_cache[int(i)]
             if np.isnan(lam[i]):
                 lam[i] = 1e-6 * np.trace(Jr.T @ Jr) / max(np.trace(gram), 1e-300)
-            cand[row] = beta[i] + _lm_step(Jr, r[i], gram, lam[i], beta[i], phi, torque, Sq, traj_q[i], joint_limits, duration)
-        sim = simulate(robot, combine(cand, phi), q0, duration)
+            offset = None if tonic is None else tonic[i]
+            cand[row] = beta[i] + _lm_step(Jr, r[i], gram, lam[i], beta[i], phi, torque, Sq, traj_q[i], joint_limits,
+                                           duration, offset)
+        sim = simulate(robot, actuation(cand, active), q0, duration)
         rc = targets.residual(robot, sim.q[:, -1], sim.v[:, -1], active)
         rcn = np.linalg.norm(rc, axis=1)
         for row, i in enumerate(active):
@@ -210,8 +220,12 @@ def _lm_step(
     q_sim: NDArray[np.float64],
     joint_limits: JointLimits | None,
     duration: float,
+    tonic: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
-    """δβ of one damped Gauss–Newton step, inside the torque and (linearised) joint limits."""
+    """δβ of one damped Gauss–Newton step, inside the torque and (linearised) joint limits.
+
+    ``tonic`` (N+1, nv): the tonic torque added to Φβ (its limits apply to the sum).
+    """
     P = Jr.T @ Jr + lam * gram
     q = Jr.T @ r
     free = np.linalg.solve(P, -q)
@@ -220,7 +234,7 @@ def _lm_step(
     if torque is not None:
         R = torque.bounds.R
         parts_R.append(R)
-        parts_c.append(np.einsum("snk,k->sn", R, beta))
+        parts_c.append(np.einsum("snk,k->sn", R, beta) + (0.0 if tonic is None else tonic))
         parts_lo.append(np.broadcast_to(torque.bounds.lo, (n1, nv)))
         parts_hi.append(np.broadcast_to(torque.bounds.hi, (n1, nv)))
     if joint_limits is not None and not joint_limits.is_empty:

@@ -149,11 +149,12 @@ class Evaluation:
     err_forward_ee: NDArray[np.float64] | None = None
     hand_error: NDArray[np.float64] | None = None
     hand_speed: NDArray[np.float64] | None = None
+    relative_error: NDArray[np.float64] | None = None  # err_P over ‖ũ‖ in the projection's metric
 
     def as_dict(self) -> dict[str, NDArray[np.float64]]:
         """The errors that were computed, keyed by name."""
         out = {"err_interpolation": self.err_interpolation, "err_projection": self.err_projection}
-        for key in ("err_forward", "err_forward_ee", "hand_error", "hand_speed"):
+        for key in ("err_forward", "err_forward_ee", "hand_error", "hand_speed", "relative_error"):
             value = getattr(self, key)
             if value is not None:
                 out[key] = value

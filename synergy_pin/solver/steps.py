@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..dynamics import inverse_dynamics, simulate
+from ..exceptions import InvalidInputError
 from ..kinematics import ee_positions, ee_velocities
 from ..robot import Robot
 from ..trajectory import Trajectory
@@ -78,9 +79,21 @@ class Projection:
     err_projection: NDArray[np.float64]
     torque_limited: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
     saturated: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    #: (M,) the residual in the projection's own metric (= err_projection for the paper's L2)
+    err_metric: NDArray[np.float64] | None = None
+    #: (M,) the norm of the projected torque in that metric: err_metric / norm_metric is the relative error
+    norm_metric: NDArray[np.float64] | None = None
+
+    @property
+    def relative_error(self) -> NDArray[np.float64]:
+        """(M,) dimensionless: the residual over the projected torque's norm, in the projection's metric."""
+        assert self.err_metric is not None and self.norm_metric is not None
+        return self.err_metric / np.maximum(self.norm_metric, 1e-300)
 
     def __post_init__(self) -> None:
         M = self.beta.shape[0]
+        if self.err_metric is None:
+            object.__setattr__(self, "err_metric", self.err_projection)
         if self.torque_limited.shape != (M,):
             object.__setattr__(self, "torque_limited", np.zeros(M, dtype=bool))
         if self.saturated.shape != (M,):
@@ -124,10 +137,20 @@ def ideal_torques(robot: Robot, interpolation: Interpolation) -> NDArray[np.floa
     return inverse_dynamics(robot, tr.q, tr.v, tr.a, check=False)
 
 
-def project(projector: Projector, torques_ideal: NDArray[np.float64]) -> Projection:
-    """Step 3: β = argmin ∫‖ũ − Φβ‖² dt and the projection error."""
-    beta, err = projector.project(torques_ideal)
-    return Projection(beta, torques_ideal, err)
+def project(projector: Projector, torques_ideal: NDArray[np.float64], phi: NDArray[np.float64] | None = None) -> Projection:
+    """Step 3: β = argmin ∫‖W(ũ − Φβ)‖² dt (W: the projector's metric, I for the paper) and the errors.
+
+    ``err_projection`` is always the paper's unweighted sqrt(∫‖ũ − Φβ‖² dt); with a
+    metric it is recomputed from ``phi`` (K, N+1, nv), which must then be given.
+    """
+    beta, err, norm = projector.project_with_norm(torques_ideal)
+    if projector.metric is None:
+        return Projection(beta, torques_ideal, err, err_metric=err, norm_metric=norm)
+    if phi is None:
+        raise InvalidInputError("a weighted projection needs the synergies to report the unweighted err_P")
+    r = (torques_ideal - combine(beta, phi)) * projector.sqrt_w
+    plain = np.sqrt(np.einsum("mnj,mnj->m", r, r))
+    return Projection(beta, torques_ideal, plain, err_metric=err, norm_metric=norm)
 
 
 def forward_check(
