@@ -99,6 +99,7 @@ from reference import naive_rk4  # noqa: E402  (tests/reference.py)
 from timing import CpuMeter, Timed, Timing, cpu_model, loadavg, n_procs  # noqa: E402  (scripts/timing.py)
 
 import synergy_pin  # noqa: E402
+import synergy_pin as sp  # noqa: E402
 from synergy_pin import Robot, dynamics, kinematics, signals, tasks  # noqa: E402
 from synergy_pin.solver import ReachSolver, SolveOptions, ideal_torques, project  # noqa: E402
 from synergy_pin.synergies import SynergySet  # noqa: E402
@@ -650,6 +651,75 @@ def bench_synthesis(robot: Robot, sz: Sizes, timing: Timing, rep: Report) -> Non
                    fmt_time(t["batched"]), note=f"{t['loop'] / t['batched']:.1f}x the per-subset loop"))
 
 
+def bench_refinement(robot: Robot, sz: Sizes, timing: Timing, rep: Report, *, arm: str = "ur5") -> None:
+    """Issue 8: what forward refinement costs, in verified solves, and its two sensitivity methods.
+
+    On the bundled planar arm (the developed random set) and on ``arm`` (a
+    minimum-jerk set developed in hand space), reaches to hand targets 8-20 cm
+    away are solved with ``solve(verify=True)`` and with ``solve(refine=True)``;
+    the ratio of their times is the cost of refinement in verified solves. The
+    sensitivities of one reach are timed both ways: one batched simulation of
+    the K perturbed mixes (finite differences, what refinement uses) against
+    the variational equations along the trajectory (``computeABADerivatives``
+    at every RK4 stage).
+    """
+    from synergy_pin.solver.kernels import combine
+    from synergy_pin.solver.refine import variational_sensitivities
+    from synergy_pin.synthesis import develop
+    from synergy_pin.tasks import reach_targets
+
+    n_reach = 5 if sz.n_steps < 1000 else 10
+    say(f"[6] forward refinement: {n_reach} hand targets 8-20 cm away, planar arm and {arm}")
+    cases = []
+    full = SynergySet.explore(robot, signals.lowpass_random(robot, sz.n_develop_set, seed=0, n_steps=sz.n_steps))
+    cases.append((robot.source, develop(full, target_error=1e-3, max_synergies=sz.max_synergies,
+                                        grid_size=sz.grid, seed=0).synergies))
+    other = Robot.load(arm, n_threads=robot.n_threads)
+    full_o = SynergySet.explore(other, signals.minimum_jerk(other, max(20, sz.n_minjerk // 2), seed=0, n_steps=sz.n_steps))
+    cases.append((arm, develop(full_o, target_error=1e-3, max_synergies=3 * other.nv, grid_size=max(sz.grid // 3, 36),
+                               seed=0).synergies))
+    for name, syn in cases:
+        targets, _ = reach_targets(syn.robot, n_reach, seed=1000)
+        items = {
+            "verified": Timed(lambda: [syn.solve(ee_target=p, verify=True) for p in targets]),
+            "refined": Timed(lambda: [syn.solve(ee_target=p, refine=True) for p in targets]),
+        }
+        t = timing.run(f"refine_{name}", items, cap=20.0)
+        sols = [syn.solve(ee_target=p, refine=True) for p in targets]
+        ratio = t["refined"] / t["verified"]
+        iters = [s.iterations for s in sols]
+        worst = max(s.hand_error for s in sols)
+        say(f"    {name} ({syn.n_synergies} synergies): verified solve {fmt_time(t['verified'] / n_reach)}, refined "
+            f"{fmt_time(t['refined'] / n_reach)} per reach = {ratio:.1f} verified solves; steps {np.mean(iters):.1f} "
+            f"(max {max(iters)}); worst landing {worst:.1e} m (open loop "
+            f"{max(s.err_forward_ee_open_loop or 0.0 for s in sols):.1e})")
+        rep.add(Figure(f"refine_cost_{name}", f"refined reach on {name}, in verified solves", ratio, "x",
+                       f"{ratio:.1f}x", "<= 15x", ratio <= 15.0, f"{np.mean(iters):.1f} steps on average"))
+        # sensitivities of one reach: finite differences (one batched simulation) vs variational equations
+        sol = sols[0]
+        K = syn.n_synergies
+        beta = sol.beta
+
+        def fd() -> None:
+            pert = beta[None] + 1e-6 * np.eye(K)
+            sp.simulate(syn.robot, combine(pert, syn.phi), syn.q0, syn.duration)
+
+        def variational() -> None:
+            variational_sensitivities(syn.robot, syn.phi, beta, syn.q0, syn.duration)
+
+        t = timing.run(f"sens_{name}", {"fd": Timed(fd), "var": Timed(variational)}, cap=10.0)
+        dq_v, _ = variational_sensitivities(syn.robot, syn.phi, beta, syn.q0, syn.duration)
+        eps = 1e-6
+        pert = beta[None] + eps * np.eye(K)
+        base = sp.simulate(syn.robot, combine(beta[None], syn.phi), syn.q0, syn.duration).q[0, -1]
+        dq_fd = (sp.simulate(syn.robot, combine(pert, syn.phi), syn.q0, syn.duration).q[:, -1] - base).T / eps
+        agree = float(np.max(np.abs(dq_fd - dq_v)) / max(np.max(np.abs(dq_v)), 1e-300))
+        say(f"      sensitivities of one reach: finite differences {fmt_time(t['fd'])}, variational equations "
+            f"{fmt_time(t['var'])} ({t['var'] / t['fd']:.1f}x); they agree to {agree:.1e} (relative)")
+        rep.add(Figure(f"sensitivities_{name}", f"sensitivities on {name}: variational / finite differences",
+                       t["var"] / t["fd"], "x", f"{t['var'] / t['fd']:.1f}x", note="refinement uses the faster"))
+
+
 # ---------------------------------------------------------------------------- main
 def summary(rep: Report) -> str:
     """The figures as a plain-text table (label, value, target, status, note)."""
@@ -719,6 +789,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     syn = bench_reach(robot, sz, mj_sig, timing, rep)
     bench_batch(robot, sz, syn, timing, rep)
     bench_synthesis(robot, sz, timing, rep)
+    bench_refinement(robot, sz, timing, rep)
     elapsed = time.perf_counter() - t_start
     info["loadavg_end_1_5_15"] = [round(x, 2) for x in loadavg()]
     say()
