@@ -39,7 +39,7 @@ from .synthesis import (
     reduce,
     synthesize,
 )
-from .tasks import HandReach, JointReach, Task
+from .tasks import HandReach, Hitting, JointReach, JointViaPoint, Task, ViaPoint
 from .trajectory import Trajectory
 
 __version__ = "0.1.0"
@@ -57,6 +57,9 @@ __all__ = [
     "Task",
     "JointReach",
     "HandReach",
+    "JointViaPoint",
+    "ViaPoint",
+    "Hitting",
     "JointLimits",
     "TorqueLimits",
     # synergies and solving

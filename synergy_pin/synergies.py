@@ -32,7 +32,10 @@ from .tasks import HandReach, JointReach, Task
 from .trajectory import Trajectory
 from .validation import as_float_array, positive
 
-__all__ = ["SynergySet", "tasks_from_targets"]
+__all__ = ["SynergySet", "tasks_from_targets", "MODELS"]
+
+#: Where a solve's synergy mix β comes from: the inverse dynamics D (the paper) or a learned map M̂.
+MODELS = ("dynamics", "learned")
 
 
 def _hand_mode(info: dict[str, Any]) -> str:
@@ -191,6 +194,8 @@ class SynergySet:
         torque_limits: bool = True,
         criterion: str = "norm",
         options: SolveOptions | None = None,
+        model: str = "dynamics",
+        learned_map: Any = None,
     ) -> Solution:
         """Solve one reach from ``q0``: a :class:`~synergy_pin.tasks.Task`, or a joint
         target (nv,) [rad | m], or a hand target (3,) [m].
@@ -203,7 +208,14 @@ class SynergySet:
           and the torques within the URDF effort limits (both on by default; they
           change nothing when they are not reached);
         - ``criterion``: how hand-space solves choose among redundant solutions;
-        - ``options``: all of these as one :class:`~synergy_pin.solver.SolveOptions`.
+        - ``options``: all of these as one :class:`~synergy_pin.solver.SolveOptions`;
+        - ``model``: where β comes from: ``"dynamics"`` (the paper, β = Φ⁺D(Θα)) or
+          ``"learned"``: β = M̂(α) from ``learned_map``, a
+          :class:`~synergy_pin.learning.LearnedMap` fitted for this set on observed
+          trials only; the inverse dynamics D is then never called.
+
+        ``task`` may be any :class:`~synergy_pin.tasks.Task`, including via-points and
+        hitting (:mod:`synergy_pin.tasks.via`).
         """
         opts = options or SolveOptions(verify, joint_limits, torque_limits, refine, criterion=criterion)
         if task is not None:
@@ -214,12 +226,12 @@ class SynergySet:
                     f"solve() takes a Task (JointReach, HandReach, ...), got {type(task).__name__}; "
                     "for arrays use q_target=... or ee_target=..."
                 )
-            return self.solver.solve([task], opts)[0]
+            return self._solve([task], opts, model, learned_map)[0]
         if q_target is not None and np.ndim(q_target) != 1:
             raise InvalidInputError(f"q_target must be one posture ({self.robot.nv},); use solve_many for several")
         if ee_target is not None and np.ndim(ee_target) != 1:
             raise InvalidInputError("ee_target must be one point; use solve_many for several")
-        return self.solve_many(q_targets=q_target, ee_targets=ee_target, options=opts)[0]
+        return self.solve_many(q_targets=q_target, ee_targets=ee_target, options=opts, model=model, learned_map=learned_map)[0]
 
     def solve_many(
         self,
@@ -233,10 +245,12 @@ class SynergySet:
         torque_limits: bool = True,
         criterion: str = "norm",
         options: SolveOptions | None = None,
+        model: str = "dynamics",
+        learned_map: Any = None,
     ) -> list[Solution]:
         """Solve M reaches in batches: tasks, or joint targets (M, nv), or hand targets (M, 3) [m].
 
-        The options are those of :meth:`solve`.
+        The options (and ``model``, ``learned_map``) are those of :meth:`solve`.
         """
         opts = options or SolveOptions(verify, joint_limits, torque_limits, refine, criterion=criterion)
         if tasks is None:
@@ -249,6 +263,29 @@ class SynergySet:
         bad = [type(t).__name__ for t in tasks if not isinstance(t, Task)]
         if bad:
             raise InvalidInputError(f"solve_many() takes Task objects, got {bad[0]}")
+        return self._solve(tasks, opts, model, learned_map)
+
+    def _solve(self, tasks: Sequence[Task], opts: SolveOptions, model: str, learned_map: Any) -> list[Solution]:
+        """Dispatch: point-to-point reaches with D go through the paper's solver as they always did."""
+        from .solver.runner import solve_tasks
+        from .tasks.via import TimedTask
+
+        if model not in MODELS:
+            raise InvalidInputError(f"model {model!r} is unknown; choose one of {', '.join(MODELS)}")
+        if model == "learned":
+            from .learning import LearnedMap
+
+            if not isinstance(learned_map, LearnedMap):
+                raise InvalidInputError(
+                    "model='learned' needs learned_map=a LearnedMap for this set (synergy_pin.learning.learn_map, "
+                    "or load one with synergy_pin.learning.load_map)"
+                )
+            learned_map.check_set(self)
+            return solve_tasks(self.solver, tasks, opts, actuation=learned_map.actuation(self.solver), controller="learned")
+        if learned_map is not None:
+            raise InvalidInputError("learned_map is used only with model='learned'")
+        if any(isinstance(t, TimedTask) for t in tasks):
+            return solve_tasks(self.solver, tasks, opts)
         return self.solver.solve(tasks, opts)
 
     def evaluate(

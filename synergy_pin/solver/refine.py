@@ -83,6 +83,14 @@ class RefineTargets:
             out[j, 3 : 3 + nv] = self.scale[idx[j], None] * vT[j]
         return out
 
+    def residual_path(self, robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64], idx: NDArray[np.intp]) -> NDArray[np.float64]:
+        """Residuals of whole simulated paths ``q``, ``v`` (len(idx), N+1, nv): here, of their final states.
+
+        Refinement calls this one; targets with conditions inside the movement
+        (via-points, :mod:`synergy_pin.solver.paths`) override it.
+        """
+        return self.residual(robot, q[:, -1], v[:, -1], idx)
+
 
 @dataclass(frozen=True)
 class Refinement:
@@ -135,7 +143,7 @@ def refine(
     all_idx = np.arange(M)
     beta = beta0.copy()
     traj_q, traj_v, traj_a = forward0.q.copy(), forward0.v.copy(), forward0.a.copy()
-    r = targets.residual(robot, traj_q[:, -1], traj_v[:, -1], all_idx)
+    r = targets.residual_path(robot, traj_q, traj_v, all_idx)
     rn = np.linalg.norm(r, axis=1)
     r_open = rn.copy()
     iters = np.zeros(M, dtype=np.int64)
@@ -156,7 +164,7 @@ def refine(
             fq = sim.q.reshape(jac_idx.size, K, *sim.q.shape[1:])
             fv = sim.v.reshape(jac_idx.size, K, *sim.v.shape[1:])
             for row, i in enumerate(jac_idx):
-                ri = targets.residual(robot, fq[row, :, -1], fv[row, :, -1], np.full(K, i))
+                ri = targets.residual_path(robot, fq[row], fv[row], np.full(K, i))
                 Jr = (ri - r[i][None, :]).T / eps[row][None, :]  # (R, K)
                 Sq = (fq[row] - traj_q[i][None]) / eps[row][:, None, None]  # (K, N+1, nv)
                 S_cache[int(i)] = (Jr, np.ascontiguousarray(Sq.transpose(1, 2, 0)))
@@ -168,7 +176,7 @@ def refine(
                 lam[i] = 1e-6 * np.trace(Jr.T @ Jr) / max(np.trace(gram), 1e-300)
             cand[row] = beta[i] + _lm_step(Jr, r[i], gram, lam[i], beta[i], phi, torque, Sq, traj_q[i], joint_limits, duration)
         sim = simulate(robot, combine(cand, phi), q0, duration)
-        rc = targets.residual(robot, sim.q[:, -1], sim.v[:, -1], active)
+        rc = targets.residual_path(robot, sim.q, sim.v, active)
         rcn = np.linalg.norm(rc, axis=1)
         for row, i in enumerate(active):
             iters[i] += 1

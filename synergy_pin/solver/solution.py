@@ -43,7 +43,15 @@ class Solution:
     - ``hand_space``: whether the plan was solved from the hand constraint;
       ``hand_target``: (3,) [m] the requested hand position of a hand reach (``None``
       for a joint reach). A hand reach solved through a posture, and not refined,
-      is measured at that posture's hand (``ee_target``), as in the paper.
+      is measured at that posture's hand (``ee_target``), as in the paper;
+    - ``controller``: how β was found: ``"dynamics"`` (β = Φ⁺D(Θα), the paper) or
+      ``"learned"`` (a learned map M̂(α), :mod:`synergy_pin.learning`; D is not
+      used, so ``err_projection`` and ``torques_ideal`` are NaN).
+
+    Via-point and hitting tasks add the error at each of their constraints to
+    :meth:`to_dict` (``err_via`` [m], ``err_final_velocity`` [m/s], ...; see
+    :func:`synergy_pin.solver.paths.constraint_errors`); their ``err_forward``
+    and ``err_forward_ee`` still measure the final state against rest at the target.
 
     :meth:`residuals` recomputes every error from the arrays, so a solution can
     be checked without trusting the solver that made it.
@@ -75,6 +83,7 @@ class Solution:
     torque_saturated: bool = False
     hand_space: bool = False
     hand_target: NDArray[np.float64] | None = None
+    controller: str = "dynamics"
 
     @property
     def n_synergies(self) -> int:
@@ -119,7 +128,7 @@ class Solution:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-friendly summary (errors, targets, combinators ``a`` and ``b``)."""
-        return {
+        out: dict[str, Any] = {
             "q_target": self.q_target.tolist(),
             "ee_target": self.ee_target.tolist(),
             "hand_target": None if self.hand_target is None else self.hand_target.tolist(),
@@ -137,6 +146,13 @@ class Solution:
             "a": self.alpha.tolist(),
             "b": self.beta.tolist(),
         }
+        if self.controller != "dynamics":
+            out["controller"] = self.controller
+        hook = getattr(self.task, "constraint_errors", None)
+        if hook is not None:
+            out.update(hook(self))
+        # NaN (err_P of a learned controller, which never computes ũ) is not JSON: write null.
+        return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in out.items()}
 
 
 @dataclass(frozen=True, eq=False)
