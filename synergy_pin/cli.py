@@ -92,6 +92,14 @@ def _add_reaches(p: argparse.ArgumentParser, no_verify_help: str) -> None:
     p.add_argument("--hand-mode", choices=["auto", "hand", "posture"], default="auto",
                    help="how hand targets are interpolated: 'hand' from the hand constraint itself, 'posture' "
                    "through an inverse-kinematics posture, 'auto' (default) as the set was developed")
+    p.add_argument("--via", nargs="+", metavar="X", type=_float,
+                   help="hand via-point X Y [Z] in metres the hand passes through at --via-time (applies to every --target)")
+    p.add_argument("--via-time", type=_float, metavar="T_V",
+                   help="when the hand passes the --via point, in seconds (0 < T_V <= T)")
+    p.add_argument("--final-velocity", nargs="+", metavar="V", type=_float,
+                   help="hitting: the hand's velocity VX VY [VZ] in m/s when it reaches each --target (default: at rest)")
+    p.add_argument("--learned-map", metavar="MAP.npz",
+                   help="actuate with a learned map M: a -> b ('synergy-pin learn') instead of the inverse dynamics D")
 
 
 def _solve_options(args: argparse.Namespace) -> Any:
@@ -185,11 +193,33 @@ def _solve_requested(args: argparse.Namespace) -> tuple[Any, list[Any]]:
     from .storage import load
     from .tasks import HandReach, JointReach
 
+    from .tasks import Hitting, ViaPoint
+
     ee, jt = _targets(args)
     options = _solve_options(args)
+    via, t_via, vel = getattr(args, "via", None), getattr(args, "via_time", None), getattr(args, "final_velocity", None)
+    if (via is None) != (t_via is None):
+        raise InvalidInputError("--via and --via-time go together: give the via-point and when to pass it")
+    if (via is not None or vel is not None) and jt:
+        raise InvalidInputError("--via and --final-velocity apply to hand targets (--target), not to --joint-target")
+    if via is not None and len(via) not in (2, 3):
+        raise InvalidInputError(f"--via takes 2 or 3 coordinates in metres, got {len(via)}")
+    if vel is not None and len(vel) not in (2, 3):
+        raise InvalidInputError(f"--final-velocity takes 2 or 3 components in m/s, got {len(vel)}")
     robot = _load_robot(args) if args.robot else None
     syn = load(args.synergies, robot, adapt=args.adapt)
-    tasks = [HandReach(p, mode=args.hand_mode) for p in ee] + [JointReach(q) for q in jt]
+    if via is not None:
+        hand = [ViaPoint(via, t_via, p, vel, mode=args.hand_mode) for p in ee]
+    elif vel is not None:
+        hand = [Hitting(p, vel, mode=args.hand_mode) for p in ee]
+    else:
+        hand = [HandReach(p, mode=args.hand_mode) for p in ee]
+    tasks = hand + [JointReach(q) for q in jt]
+    if getattr(args, "learned_map", None):
+        from .learning import load_map
+
+        lmap = load_map(args.learned_map, syn)
+        return syn, syn.solve_many(tasks, options=options, model="learned", learned_map=lmap)
     return syn, syn.solve_many(tasks, options=options)
 
 
@@ -293,6 +323,25 @@ def _replay(args: argparse.Namespace) -> int:
         pass
     finally:
         viewer.close(url)
+    return 0
+
+
+def _cmd_learn(args: argparse.Namespace) -> int:
+    from .fileio import check_writable
+    from .learning import learn_map, save_map
+    from .storage import load
+    from .validation import count
+
+    count("--trials", args.trials, 1)
+    out = check_writable(args.out)
+    robot = _load_robot(args) if args.robot else None
+    syn = load(args.synergies, robot)
+    if args.trials < syn.n_synergies:
+        raise InvalidInputError(f"--trials must be at least the set's {syn.n_synergies} synergies (its first data)")
+    progress.status(f"learning M: a -> b for {syn.n_synergies} synergies from {args.trials} observed trials")
+    lmap = learn_map(syn, args.trials, seed=args.seed, kind=args.kind)
+    save_map(lmap, out)
+    print(f"learned a {lmap.kind} map from {lmap.data.size} trials ({lmap.data.usable().size} fitted); wrote {out}")
     return 0
 
 
@@ -412,6 +461,21 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--serve-for", type=float, metavar="SECONDS", help="stop the live server after SECONDS (default: run until Ctrl-C)")
     _add_common(rp, seed=False)
     rp.set_defaults(handler=_cmd_replay)
+
+    ln = sub.add_parser(
+        "learn",
+        help="learn the map M: a -> b of a saved set from observed trials (control without the inverse dynamics)",
+        description="Actuate the body with mixes of the set's synergies, observe and encode each movement in the "
+        "responses' coordinates, and fit b = M(a) (linear, or linear plus a Gaussian process). The map is saved "
+        "with the set's identity and used by 'solve --learned-map'.",
+    )
+    ln.add_argument("--synergies", required=True, metavar="FILE.npz", help="a set written by 'synergy-pin synthesize'")
+    ln.add_argument("--trials", type=int, default=500, metavar="N", help="observed trials, the set's own synergies included (default: 500)")
+    ln.add_argument("--kind", choices=["linear", "gp"], default="gp", help="estimator (default: gp, linear plus a Gaussian process)")
+    ln.add_argument("--out", required=True, metavar="MAP.npz", help="where to write the learned map")
+    _add_robot(ln, default=None)
+    _add_common(ln)
+    ln.set_defaults(handler=_cmd_learn)
 
     rep = sub.add_parser(
         "reproduce",

@@ -1,0 +1,493 @@
+"""Control without the inverse dynamics: the map M: α ↦ β learned from observed trials.
+
+The paper's controller computes ``β = Φ⁺ D(Θα)`` with the body's inverse
+dynamics D. Its discussion proposes instead to *estimate the map* M between
+the two low-dimensional spaces, from data the agent gathers itself, since
+"estimating this map may turn to be easier than estimating the differential
+operator D". Here the agent may only
+
+1. actuate its body with a synergy mix Φβ and observe the movement q(t)
+   (the simulation stands for the body), and
+2. encode what it observed in its responses' coordinates, about the start,
+
+       α = argmin_α ‖(Θ − q0) α − (q − q0)‖    (least squares over every sample and joint),
+
+and fits ``β = M̂(α)`` to the pairs. The first data are the set's own
+synergies: actuating φ_k gives back θ_k, so M is the identity on them (the
+full exploration set Φ0, Θ0 for a full set; its own synergies for a reduced
+set). Further trials are *goal babbling*: the agent plans reaches to random
+targets with its responses (interpolation needs no D), actuates the current
+estimate ``M̂(α)`` plus exploration noise, and adds what it observed. Rounds
+refit M̂ and so gather data where reaches need it.
+
+Two estimators (``kind``):
+
+- ``"linear"``: ``β = L α + c`` by least squares, exact for a body whose
+  dynamics are linear (superposition: the response of Φβ is Θβ);
+- ``"gp"`` (default): the linear map plus a Gaussian process on its residuals
+  (scikit-learn's ``GaussianProcessRegressor``, an anisotropic RBF kernel
+  with a white-noise term, hyperparameters by maximum marginal likelihood,
+  inputs standardised). We chose a GP over kernel ridge because the marginal
+  likelihood sets the length scales and the noise level from the data, with no
+  cross-validation grid to pick, and its optimiser is deterministic (no
+  restarts); the linear part carries the map's trend, so the GP only models
+  the curvature the body adds, and predicts zero correction far from the data.
+
+A :class:`LearnedMap` is tied to the set it was learned for (an identity hash
+of Φ, Θ, q0, T and the body's fingerprint) and saved as ``.npz`` with JSON
+metadata, without pickle: the training pairs and the GP's fitted kernel
+hyperparameters are stored, and loading refits deterministically (linear least
+squares, and the GP's Cholesky factor with the stored hyperparameters, no optimiser).
+
+:meth:`LearnedMap.actuation` plugs it into the solver
+(``SynergySet.solve(..., model="learned", learned_map=...)``): step 1 as usual,
+then ``β = M̂(α)`` (within the torque limits by the L2 projection of Φβ onto
+the limits, as for the D model), then simulation and refinement as usual. D
+is never called.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import json
+import os
+import zipfile
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+from .dynamics import simulate
+from .exceptions import FingerprintMismatchError, InvalidInputError, SynergyFileError
+from .fileio import atomic_path, check_writable, to_jsonable
+from .kinematics import sample_workspace
+from .solver.kernels import combine
+from .solver.projection import within_torque_limits
+from .solver.reach import ReachSolver, SolveOptions
+from .solver.steps import Interpolation, Projection
+from .synergies import SynergySet
+from .validation import count
+
+__all__ = [
+    "KINDS",
+    "TrialData",
+    "LearnedMap",
+    "Encoder",
+    "set_identity",
+    "observe",
+    "learn_map",
+    "fit_map",
+    "save_map",
+    "load_map",
+    "MAP_FORMAT",
+    "MAP_FORMAT_VERSION",
+]
+
+#: Estimators of M: see the module docstring.
+KINDS = ("linear", "gp")
+#: Trials whose observed path lies farther than this [rad | m] RMS from span(Θ) are not fitted.
+MAX_MISFIT = 5e-4
+MAP_FORMAT = "synergy-pin learned map"
+MAP_FORMAT_VERSION = 1
+
+
+def set_identity(syn: SynergySet) -> str:
+    """A hash (16 hex digits) of what a learned map depends on: Φ, Θ, q0, T and the body's dynamics."""
+    h = hashlib.sha256()
+    for a in (syn.phi, syn.theta.q, syn.q0, np.array([syn.duration])):
+        h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+    h.update(syn.robot.fingerprint.encode())
+    return h.hexdigest()[:16]
+
+
+@dataclass(frozen=True, eq=False)
+class Encoder:
+    """``α = argmin ‖(Θ − q0) α − (q − q0)‖`` over every sample and joint, for K responses.
+
+    ``pinv``: (K, (N+1) nv) the pseudo-inverse of the responses' displacements.
+    """
+
+    q0: NDArray[np.float64]
+    basis: NDArray[np.float64]  # ((N+1) nv, K)
+    pinv: NDArray[np.float64]
+    features: NDArray[np.float64]  # (r, K): z = features @ α, coordinates of the path Θα in an orthonormal basis
+
+    @classmethod
+    def build(cls, syn: SynergySet, rtol: float = 1e-8) -> "Encoder":
+        """The encoder of ``syn``; singular values of Θ − q0 below ``rtol`` times the largest are dropped.
+
+        ``features`` maps α to the coordinates z of the path Θα (RMS-scaled, so
+        ‖z₁ − z₂‖ is the RMS distance [rad | m] between two paths): a reduced
+        set's responses are often nearly dependent (plans of one full set are
+        linear in their targets), and M depends on the path, not on how α spells it.
+        """
+        K = syn.n_synergies
+        B = np.ascontiguousarray((syn.theta.q - syn.q0).reshape(K, -1).T)
+        U, sv, Vt = np.linalg.svd(B, full_matrices=False)
+        r = max(1, int(np.sum(sv > rtol * sv[0])))
+        pinv = (Vt[:r].T / sv[:r]) @ U[:, :r].T
+        features = (sv[:r, None] * Vt[:r]) / np.sqrt(B.shape[0])
+        return cls(syn.q0, B, pinv, features)
+
+    def encode(self, q: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """α (M, K) of observed paths q (M, N+1, nv), and the RMS misfit (M,) [rad | m] of Θα to them."""
+        y = (q - self.q0).reshape(q.shape[0], -1)
+        alpha = y @ self.pinv.T
+        res = y - alpha @ self.basis.T
+        return alpha, np.sqrt(np.mean(res**2, axis=1))
+
+
+@dataclass(frozen=True, eq=False)
+class TrialData:
+    """Observed trials: ``beta`` (n, K) the mixes actuated, ``alpha`` (n, K) their encoded
+    responses, ``misfit`` (n,) [rad | m] RMS distance of each observed path from span(Θ);
+    ``probe`` (n,): small perturbations actuated to measure sensitivities (not fitted:
+    β moves off the paths Θ spans in directions the encoding cannot see)."""
+
+    beta: NDArray[np.float64]
+    alpha: NDArray[np.float64]
+    misfit: NDArray[np.float64]
+    probe: NDArray[np.bool_] | None = None
+
+    def __post_init__(self) -> None:
+        if self.probe is None:
+            object.__setattr__(self, "probe", np.zeros(self.beta.shape[0], dtype=bool))
+
+    @property
+    def size(self) -> int:
+        return int(self.beta.shape[0])
+
+    def usable(self, max_misfit: float | None = None) -> "TrialData":
+        """The trials M̂ is fitted to: not probes, and observed paths Θ represents to ``max_misfit``
+        [rad | m] RMS (default :data:`MAX_MISFIT`)."""
+        assert self.probe is not None
+        keep = (self.misfit <= (MAX_MISFIT if max_misfit is None else max_misfit)) & ~self.probe
+        return TrialData(self.beta[keep], self.alpha[keep], self.misfit[keep], self.probe[keep])
+
+    def first(self, n: int) -> "TrialData":
+        assert self.probe is not None
+        return TrialData(self.beta[:n], self.alpha[:n], self.misfit[:n], self.probe[:n])
+
+    def __add__(self, other: "TrialData") -> "TrialData":
+        assert self.probe is not None and other.probe is not None
+        return TrialData(np.vstack([self.beta, other.beta]), np.vstack([self.alpha, other.alpha]),
+                         np.concatenate([self.misfit, other.misfit]), np.concatenate([self.probe, other.probe]))
+
+
+def observe(syn: SynergySet, beta: NDArray[np.float64], encoder: Encoder | None = None) -> TrialData:
+    """Actuate the body with Φβ for each row of ``beta`` (n, K), simulate from rest at q0, encode."""
+    beta = np.atleast_2d(np.asarray(beta, dtype=float))
+    sim = simulate(syn.robot, combine(beta, syn.phi), syn.q0, syn.duration)
+    enc = encoder or Encoder.build(syn)
+    alpha, misfit = enc.encode(sim.q)
+    return TrialData(beta, alpha, misfit)
+
+
+# ------------------------------------------------------------------- the map
+def _gp(kernel: Any, optimize: bool) -> Any:
+    from sklearn.gaussian_process import GaussianProcessRegressor
+
+    return GaussianProcessRegressor(kernel=kernel, optimizer="fmin_l_bfgs_b" if optimize else None,
+                                    normalize_y=False, n_restarts_optimizer=0, copy_X_train=True)
+
+
+def _kernel(K: int) -> Any:
+    from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+
+    return (ConstantKernel(1.0, (1e-4, 1e2)) * RBF(np.ones(K), (1e-2, 1e3))
+            + WhiteKernel(1e-4, (1e-10, 1e0)))
+
+
+@dataclass(frozen=True, eq=False)
+class LearnedMap:
+    """An estimate M̂: α ↦ β for one synergy set, fitted to observed trials.
+
+    - ``kind``: ``"linear"`` or ``"gp"`` (linear plus a GP on the residuals);
+    - ``data``: the :class:`TrialData` it was fitted to (the set's own K
+      synergies first, then the babbling trials);
+    - ``identity``: :func:`set_identity` of the set; ``K``: its size;
+    - ``features``: (r, K) the encoder's path coordinates ``z = features @ α`` the map reads;
+    - ``linear``: (r + 1, K) ``[L; c]``, so ``β_lin = [z, 1] @ linear``;
+    - ``gp_theta``: the GP kernel's fitted log-hyperparameters (``None``: no GP part);
+    - ``scales``: input mean and std (2, K) and output scale of the GP part;
+    - ``info``: provenance (trials, seed, rounds, noise).
+    """
+
+    kind: str
+    data: TrialData
+    identity: str
+    K: int
+    features: NDArray[np.float64]
+    linear: NDArray[np.float64]
+    gp_theta: NDArray[np.float64] | None
+    scales: NDArray[np.float64]
+    info: dict[str, Any] = field(default_factory=dict)
+
+    @cached_property
+    def _gp_model(self) -> Any:
+        if self.gp_theta is None:
+            return None
+        kernel = _kernel(self.features.shape[0]).clone_with_theta(self.gp_theta)
+        X, Y = self._gp_xy(self.data.usable())
+        return _gp(kernel, optimize=False).fit(X, Y)
+
+    def _gp_xy(self, data: TrialData) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        r = self.features.shape[0]
+        mu, sd, ys = self.scales[0, :r], self.scales[1, :r], float(self.scales[2, 0])
+        X = (data.alpha @ self.features.T - mu) / sd
+        Y = (data.beta - self._linear(data.alpha)) / ys
+        return X, Y
+
+    def _linear(self, alpha: NDArray[np.float64]) -> NDArray[np.float64]:
+        return (alpha @ self.features.T) @ self.linear[:-1] + self.linear[-1]
+
+    def predict(self, alpha: NDArray[np.float64]) -> NDArray[np.float64]:
+        """β̂ (M, K) for combinators α (M, K) over the responses."""
+        a = np.atleast_2d(np.asarray(alpha, dtype=float))
+        if a.shape[1] != self.K:
+            raise InvalidInputError(f"alpha has {a.shape[1]} combinators; this map is for a set of {self.K}")
+        out = self._linear(a)
+        gp = self._gp_model
+        if gp is not None:
+            r = self.features.shape[0]
+            mu, sd, ys = self.scales[0, :r], self.scales[1, :r], float(self.scales[2, 0])
+            out = out + ys * np.asarray(gp.predict((a @ self.features.T - mu) / sd)).reshape(a.shape[0], self.K)
+        return out
+
+    def check_set(self, syn: SynergySet) -> None:
+        """Raise :class:`FingerprintMismatchError` unless this map was learned for ``syn``."""
+        ident = set_identity(syn)
+        if ident != self.identity:
+            raise FingerprintMismatchError(
+                f"this learned map was fitted for the synergy set {self.identity}, not for this one ({ident}); "
+                "learn a map for this set with 'synergy-pin learn' (a map is valid only for the synergies, "
+                "responses and body it observed)"
+            )
+
+    def actuation(self, solver: ReachSolver) -> Callable[[Interpolation, SolveOptions], Projection]:
+        """The solver's steps 2-3 with β = M̂(α) (see :mod:`synergy_pin.solver.runner`); D is not used.
+
+        Within the torque limits, an over-limit mix is replaced by the mix inside
+        them closest to Φβ̂ in L2 (the QP of :mod:`synergy_pin.solver.projection`).
+        ``torques_ideal`` and ``err_projection`` are NaN: without D there is no ũ.
+        """
+
+        def act(interp: Interpolation, options: SolveOptions) -> Projection:
+            beta = self.predict(interp.alpha)
+            M = beta.shape[0]
+            limited = np.zeros(M, dtype=bool)
+            tb = solver.torque_bounds if options.torque_limits else None
+            if tb is not None:
+                u = combine(beta, solver.phi)
+                for i in np.flatnonzero(~solver.robot.torque_limits.inside(u, axis=1)):
+                    b_i, _, on = within_torque_limits(tb, u[i], beta[i])
+                    if on:
+                        beta[i], limited[i] = b_i, True
+            nan = np.full((M,) + solver.phi.shape[1:], np.nan)
+            return Projection(beta, nan, np.full(M, np.nan), limited, np.zeros(M, dtype=bool))
+
+        return act
+
+    def refit(self, n: int) -> "LearnedMap":
+        """The same estimator fitted to the first ``n`` trials only (for learning curves)."""
+        return fit_map(self.data.first(n), self.identity, self.features, self.kind, info={**self.info, "trials": n})
+
+
+def fit_map(data: TrialData, identity: str, features: NDArray[np.float64], kind: str = "gp", *, info: dict[str, Any] | None = None,
+            gp_theta: NDArray[np.float64] | None = None, scales: NDArray[np.float64] | None = None) -> LearnedMap:
+    """Fit M̂ to ``data``. ``gp_theta``/``scales`` given: refit with them (no optimiser; used on load)."""
+    if kind not in KINDS:
+        raise InvalidInputError(f"learned-map kind {kind!r} is unknown; choose one of {', '.join(KINDS)}")
+    full_data = data
+    K = data.alpha.shape[1]
+    # Trials whose observed path Θ cannot represent are samples of another map (the off-span motion is lost
+    # in the encoding): fit to the ones it represents to MAX_MISFIT; the set's own K synergies always are.
+    data = data.usable()
+    n = data.size
+    Z = data.alpha @ features.T
+    r = Z.shape[1]
+    X1 = np.hstack([Z, np.ones((n, 1))])
+    # A small ridge keeps the fit determined while only a few trials are in.
+    ridge = 1e-13 * max(float(np.trace(X1.T @ X1)) / (r + 1), 1e-300)
+    linear = np.linalg.solve(X1.T @ X1 + ridge * np.eye(r + 1), X1.T @ data.beta)
+    res = data.beta - X1 @ linear
+    scale_b = float(np.sqrt(np.mean(data.beta**2))) or 1.0
+    rms = float(np.sqrt(np.mean(res**2)))
+    theta = None
+    if scales is None:
+        sd = float(np.sqrt(np.mean((Z - Z.mean(axis=0)) ** 2))) or 1.0  # one scale: keep the paths' metric
+        pad = max(r, K)
+        scales = np.zeros((3, pad))
+        scales[0, :r], scales[1, :r], scales[2, :] = Z.mean(axis=0), sd, rms or 1.0
+    scales = scales[:, : max(r, K)]
+    # No GP part when the linear map already explains the data (a linear body) or there are too few trials.
+    if kind == "gp" and rms > 1e-9 * scale_b and n > K + 2:
+        proto = LearnedMap(kind, data, identity, K, features, linear, None, scales)
+        X, Y = proto._gp_xy(data)
+        if gp_theta is None:
+            gp = _gp(_kernel(r), optimize=True).fit(X, Y)
+            theta = np.asarray(gp.kernel_.theta, dtype=float)
+        else:
+            theta = np.asarray(gp_theta, dtype=float)
+    return LearnedMap(kind, full_data, identity, K, features, linear, theta, scales, dict(info or {}))
+
+
+def _babbling_plans(syn: SynergySet, n: int, seed: int) -> NDArray[np.float64]:
+    """Combinators α (n, K) of reaches to ``n`` random postures in the workspace box (no D needed)."""
+    q = sample_workspace(syn.robot, n, seed=seed, margin=0.05)
+    return syn.interpolate(q).alpha
+
+
+def _practice(syn: SynergySet, enc: Encoder, alpha_goal: NDArray[np.float64], beta: NDArray[np.float64],
+              budget: int, steps: int) -> TrialData:
+    """Practise the plans ``alpha_goal`` (G, K) from the mixes ``beta`` (G, K): Gauss–Newton on the observed path.
+
+    Each step actuates every mix and its K perturbations (K + 1 trials a plan), so the
+    sensitivity of the observed path to β comes from observations only; the step
+    moves β towards the mix whose observed path is Θα (least squares over every
+    sample). Every trial is data. At most ``budget`` trials.
+    """
+    G, K = beta.shape
+    out: TrialData | None = None
+    used = 0
+    target = alpha_goal @ enc.basis.T  # (G, L) the planned paths about q0
+    for _ in range(steps):
+        if used + G * (K + 1) > budget:
+            break
+        eps = 1e-4 * np.maximum(np.linalg.norm(beta, axis=1), 1e-2) / np.sqrt(K)
+        pert = beta[:, None, :] + eps[:, None, None] * np.eye(K)[None]
+        trials = np.concatenate([beta[:, None, :], pert], axis=1).reshape(-1, K)
+        sim = simulate(syn.robot, combine(trials, syn.phi), syn.q0, syn.duration)
+        y = (sim.q - syn.q0).reshape(G, K + 1, -1)
+        alpha, misfit = enc.encode(sim.q)
+        probe = np.tile(np.r_[False, np.ones(K, dtype=bool)], G)
+        data = TrialData(trials, alpha, misfit, probe)
+        out = data if out is None else out + data
+        used += trials.shape[0]
+        J = (y[:, 1:] - y[:, :1]) / eps[:, None, None]  # (G, K, L)
+        for g in range(G):
+            beta[g] = beta[g] + np.linalg.lstsq(J[g].T, target[g] - y[g, 0], rcond=None)[0]
+    if used + G <= budget:  # the practised mixes themselves
+        data = observe(syn, beta, enc)
+        out = data if out is None else out + data
+    assert out is not None
+    return out
+
+
+def learn_map(
+    syn: SynergySet,
+    trials: int = 500,
+    *,
+    seed: int = 0,
+    kind: str = "gp",
+    goals: int = 10,
+    steps: int = 3,
+) -> LearnedMap:
+    """Learn M̂ for ``syn`` from at most ``trials`` observed trials (the set's K own synergies included).
+
+    After the K synergies (M̂ = identity on them), the agent *practises* reaches
+    in rounds of ``goals`` plans to random workspace postures (seeded by ``seed``):
+    it actuates the current estimate M̂(α) and its K small perturbations, and
+    corrects β by ``steps`` Gauss–Newton steps on the observed path (the
+    sensitivities come from the perturbed trials, not from a model). Every
+    trial is encoded and kept; M̂ is refitted after each round, each trial
+    weighted by how well Θ represents what it observed (its misfit), so the map
+    follows the mixes whose responses Θ can express.
+    """
+    K = syn.n_synergies
+    count("number of trials", trials, K)
+    count("goals per round", goals, 1)
+    count("practice steps", steps, 1)
+    if kind not in KINDS:
+        raise InvalidInputError(f"learned-map kind {kind!r} is unknown; choose one of {', '.join(KINDS)}")
+    ident = set_identity(syn)
+    enc = Encoder.build(syn)
+    data = observe(syn, np.eye(K), enc)
+    current = fit_map(data, ident, enc.features, kind)
+    r = 0
+    per_goal = steps * (K + 1) + 1
+    while data.size < trials:
+        left = trials - data.size
+        g = max(1, min(goals, left // per_goal))
+        if left < K + 1:
+            break
+        r += 1
+        alpha = _babbling_plans(syn, g, seed=seed * 1000 + r)
+        beta = current.predict(alpha)
+        data = data + _practice(syn, enc, alpha, beta, left, steps)
+        current = fit_map(data, ident, enc.features, kind)
+    info = {"trials": data.size, "seed": seed, "rounds": r, "goals": goals, "steps": steps, "n_synergies": K,
+            "median_misfit": float(np.median(data.misfit))}
+    return LearnedMap(current.kind, current.data, current.identity, current.K, current.features, current.linear,
+                      current.gp_theta, current.scales, info)
+
+
+# ------------------------------------------------------------------- storage
+def save_map(lmap: LearnedMap, path: str | os.PathLike[str]) -> Path:
+    """Write ``lmap`` to ``path`` (``.npz`` with JSON metadata, no pickle), atomically."""
+    from . import __version__
+
+    target = check_writable(path)
+    meta = {
+        "format": MAP_FORMAT,
+        "format_version": MAP_FORMAT_VERSION,
+        "synergy_pin_version": __version__,
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "kind": lmap.kind,
+        "set_identity": lmap.identity,
+        "n_synergies": lmap.K,
+        "n_trials": lmap.data.size,
+        "gp_theta": None if lmap.gp_theta is None else lmap.gp_theta.tolist(),
+        "info": lmap.info,
+    }
+    arrays = {"alpha": lmap.data.alpha, "beta": lmap.data.beta, "misfit": lmap.data.misfit, "probe": lmap.data.probe,
+              "scales": lmap.scales, "features": lmap.features, "metadata": np.array(json.dumps(to_jsonable(meta)))}
+    with atomic_path(target) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)
+    return target
+
+
+def load_map(path: str | os.PathLike[str], syn: SynergySet | None = None) -> LearnedMap:
+    """Read a learned map; with ``syn``, refuse one learned for another set (:class:`FingerprintMismatchError`)."""
+    p = Path(path)
+    if not p.is_file():
+        raise SynergyFileError(f"learned-map file '{p}' does not exist")
+    try:
+        with np.load(p, allow_pickle=False) as npz:
+            missing = [k for k in ("alpha", "beta", "misfit", "probe", "scales", "features", "metadata") if k not in npz.files]
+            if missing:
+                raise SynergyFileError(f"'{p}' is not a synergy-pin learned map (missing {', '.join(missing)})")
+            alpha, beta, misfit, scales, features = (
+                np.asarray(npz[k], dtype=float) for k in ("alpha", "beta", "misfit", "scales", "features"))
+            probe = np.asarray(npz["probe"], dtype=bool)
+            meta = json.loads(str(npz["metadata"][()]))
+    except SynergyFileError:
+        raise
+    except (zipfile.BadZipFile, EOFError, ValueError, OSError, KeyError, json.JSONDecodeError) as exc:
+        raise SynergyFileError(f"'{p}' is corrupt or not a learned map ({type(exc).__name__}: {exc})") from None
+    if not isinstance(meta, dict) or meta.get("format") != MAP_FORMAT:
+        raise SynergyFileError(f"'{p}' is not a synergy-pin learned map")
+    if meta.get("format_version") != MAP_FORMAT_VERSION:
+        raise SynergyFileError(f"'{p}' has learned-map format version {meta.get('format_version')}; this synergy-pin "
+                               f"reads version {MAP_FORMAT_VERSION}")
+    K = int(meta["n_synergies"])
+    if (alpha.shape != beta.shape or alpha.ndim != 2 or alpha.shape[1] != K or features.ndim != 2
+            or features.shape[1] != K or scales.shape != (3, max(K, features.shape[0]))):
+        raise SynergyFileError(f"'{p}': arrays do not match a map for {K} synergies")
+    theta = meta.get("gp_theta")
+    if probe.shape != misfit.shape:
+        raise SynergyFileError(f"'{p}': probe flags do not match the trials")
+    lmap = fit_map(TrialData(beta, alpha, misfit, probe), str(meta["set_identity"]), features, str(meta["kind"]),
+                   info=dict(meta.get("info", {})), gp_theta=None if theta is None else np.asarray(theta, dtype=float),
+                   scales=scales)
+    if meta["kind"] == "gp" and theta is not None and lmap.gp_theta is None:  # pragma: no cover - corrupt file
+        raise SynergyFileError(f"'{p}': its GP part could not be rebuilt")
+    if syn is not None:
+        lmap.check_set(syn)
+    return lmap
