@@ -347,7 +347,7 @@ def _cmd_learn(args: argparse.Namespace) -> int:
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .fileio import ensure_dir
-    from .reproduce import figures, format_figures, format_table1, table1
+    from .reproduce import figures, format_figures, format_future, format_table1, table1
 
     out = ensure_dir(args.out)
     tab = None
@@ -355,6 +355,13 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         tab = table1(out, seed=args.seed)
         print(format_table1(tab))
         print(f"wrote {out / 'table1.json'}")
+    if args.what == "future":
+        from .future import future_work
+
+        rec = future_work(out, seed=args.seed)
+        print(format_future(rec))
+        print(f"wrote {out}/fig4_learning.png, {out}/fig5_via_hitting.png and {out}/future_work.json")
+        return 0
     if args.what in ("figures", "all"):
         summary = figures(out, seed=args.seed, table=tab)
         print(format_figures(summary))
@@ -484,10 +491,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rep.add_argument(
         "what",
-        choices=["table1", "figures", "all"],
+        choices=["table1", "figures", "all", "future"],
         help="table1: maximum errors of the full exploration sets (100 minimum-jerk, 90 random signals) on 13 "
         "circle targets; figures: Figures 1-3 (exploration, development, random subsets and PCA) with the "
-        "numbers behind them; all: both",
+        "numbers behind them; all: both; future: the paper's future work, Figures 4 (a learned map instead of D, '
+        'on the planar arm and ur5) and 5 (via-points and hitting) with future_work.json (about a minute; not in all)",
     )
     rep.add_argument("--out", required=True, metavar="DIR", help="folder for the results (created if missing)")
     _add_common(rep)

@@ -63,7 +63,7 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from .dynamics import simulate
-from .exceptions import FingerprintMismatchError, InvalidInputError, SynergyFileError
+from .exceptions import FingerprintMismatchError, InvalidInputError, SimulationError, SynergyFileError
 from .fileio import atomic_path, check_writable, to_jsonable
 from .kinematics import sample_workspace
 from .solver.kernels import combine
@@ -362,7 +362,10 @@ def _practice(syn: SynergySet, enc: Encoder, alpha_goal: NDArray[np.float64], be
         eps = 1e-4 * np.maximum(np.linalg.norm(beta, axis=1), 1e-2) / np.sqrt(K)
         pert = beta[:, None, :] + eps[:, None, None] * np.eye(K)[None]
         trials = np.concatenate([beta[:, None, :], pert], axis=1).reshape(-1, K)
-        sim = simulate(syn.robot, combine(trials, syn.phi), syn.q0, syn.duration)
+        try:
+            sim = simulate(syn.robot, combine(trials, syn.phi), syn.q0, syn.duration)
+        except SimulationError:  # a practised mix threw the body out: stop practising these plans
+            return out if out is not None else TrialData(np.zeros((0, K)), np.zeros((0, K)), np.zeros(0))
         y = (sim.q - syn.q0).reshape(G, K + 1, -1)
         alpha, misfit = enc.encode(sim.q)
         probe = np.tile(np.r_[False, np.ones(K, dtype=bool)], G)
@@ -371,10 +374,17 @@ def _practice(syn: SynergySet, enc: Encoder, alpha_goal: NDArray[np.float64], be
         used += trials.shape[0]
         J = (y[:, 1:] - y[:, :1]) / eps[:, None, None]  # (G, K, L)
         for g in range(G):
-            beta[g] = beta[g] + np.linalg.lstsq(J[g].T, target[g] - y[g, 0], rcond=None)[0]
+            step = np.linalg.lstsq(J[g].T, target[g] - y[g, 0], rcond=None)[0]
+            cap = max(float(np.linalg.norm(beta[g])), 1.0)  # a trust region: Gauss-Newton from far away overshoots
+            beta[g] = beta[g] + step * min(1.0, cap / max(float(np.linalg.norm(step)), 1e-300))
     if used + G <= budget:  # the practised mixes themselves
-        data = observe(syn, beta, enc)
-        out = data if out is None else out + data
+        try:
+            data = observe(syn, beta, enc)
+            out = data if out is None else out + data
+        except SimulationError:
+            pass
+    if out is None:
+        return TrialData(np.zeros((0, K)), np.zeros((0, K)), np.zeros(0))
     assert out is not None
     return out
 
@@ -419,7 +429,10 @@ def learn_map(
         r += 1
         alpha = _babbling_plans(syn, g, seed=seed * 1000 + r)
         beta = current.predict(alpha)
-        data = data + _practice(syn, enc, alpha, beta, left, steps)
+        new = _practice(syn, enc, alpha, beta, left, steps)
+        if new.size == 0:
+            break
+        data = data + new
         current = fit_map(data, ident, enc.features, kind)
     info = {"trials": data.size, "seed": seed, "rounds": r, "goals": goals, "steps": steps, "n_synergies": K,
             "median_misfit": float(np.median(data.misfit))}

@@ -22,7 +22,7 @@ from .solver import Solution  # noqa: E402
 from .synergies import SynergySet  # noqa: E402
 from .synthesis import Development  # noqa: E402
 
-__all__ = ["fig1_exploration", "fig2_development", "fig3_subsets"]
+__all__ = ["fig1_exploration", "fig2_development", "fig3_subsets", "fig4_learning", "fig5_via_hitting"]
 
 _ARM: dict[str, Any] = dict(color="black", lw=3.0, solid_capstyle="round", zorder=5)
 _JOINT: dict[str, Any] = dict(color="black", ms=6, marker="o", ls="none", zorder=6)
@@ -186,4 +186,69 @@ def fig3_subsets(study: SubsetStudy, path: str | os.PathLike[str], *, target_lab
         f"Reduced set vs random subsets: mean {s['orders_of_magnitude_mean_vs_median_subset']:.1f} orders lower "
         f"than the median subset; worst case {s['reduced_max_vs_best_subset_max']:.2f}× the best subset's"
     )
+    return _save(fig, path)
+
+
+def fig4_learning(curves: dict[str, Any], path: str | os.PathLike[str]) -> Path:
+    """Held-out landing error and err_P of learned maps against the number of observed trials, per arm."""
+    arms = list(curves)
+    fig, axs = plt.subplots(2, len(arms), figsize=(5.5 * len(arms), 8.0), squeeze=False)
+    styles = {"linear": dict(marker="s", color="tab:blue"), "gp": dict(marker="o", color="tab:orange")}
+    labels = {"linear": "learned, linear", "gp": "learned, linear + GP"}
+    for c, name in enumerate(arms):
+        cur = curves[name]
+        for r, (key, unit) in enumerate((("hand_error_mean", "held-out landing error, open loop [m]"),
+                                         ("err_projection_mean", "err_P of the mix [N·m·s^½]"))):
+            ax = axs[r, c]
+            for kind in ("linear", "gp"):
+                if kind not in cur:
+                    continue
+                rows = cur[kind]["curve"]
+                ax.plot([x["trials"] for x in rows], [x[key] for x in rows], label=labels[kind], **styles[kind])
+            ax.axhline(cur["exact_D"][key], color="black", ls="--", label="exact D (the paper)")
+            if key == "hand_error_mean":
+                ax.axhline(5e-3, color="tab:red", ls=":", label="5 mm")
+            ax.set_yscale("log")
+            ax.set_xlabel("observed trials (the set's own synergies included)")
+            ax.set_ylabel(unit)
+            ax.grid(alpha=0.25, which="both")
+            ax.set_title(name)
+            ax.legend(fontsize=8)
+    fig.suptitle("Control without D: the map M: a → b learned from observed trials")
+    return _save(fig, path)
+
+
+def fig5_via_hitting(robot: Robot, solutions: dict[str, Sequence[Solution]], path: str | os.PathLike[str]) -> Path:
+    """Hand paths of via-point and hitting reaches, via-points marked, final velocities drawn."""
+    names = list(solutions)
+    i, j = _plane(robot)
+    boundary = _boundary(robot)
+    fig, axs = plt.subplots(1, len(names), figsize=(5.4 * len(names), 5.6), squeeze=False)
+    for c, name in enumerate(names):
+        ax = axs[0, c]
+        worst_via, worst_v = 0.0, 0.0
+        for s in solutions[name]:
+            traj = s.forward if s.forward is not None else s.trajectory
+            ph = ee_positions(robot, traj.q[0, :: max(1, traj.n_steps // 200)])
+            d = s.to_dict()
+            hit = "final_velocity" in d
+            ax.plot(ph[:, i], ph[:, j], color="tab:purple" if hit else "tab:blue", lw=1.3)
+            ax.plot(s.ee_target[i], s.ee_target[j], "x", color="tab:red", ms=7, mew=2)
+            task = s.task
+            if "err_via" in d and task is not None:
+                pv = np.asarray(getattr(task, "p_via"), dtype=float)
+                ax.plot(pv[i], pv[j], "o", mfc="none", mec="tab:green", ms=8, mew=2)
+                worst_via = max(worst_via, d["err_via"])
+            if hit:
+                v = np.asarray(d["final_velocity"])
+                ax.annotate("", xy=(s.ee_target[i] + 0.1 * v[i], s.ee_target[j] + 0.1 * v[j]),
+                            xytext=(s.ee_target[i], s.ee_target[j]), arrowprops=dict(arrowstyle="->", color="tab:purple"))
+                worst_v = max(worst_v, d["err_final_velocity_rel"] or 0.0)
+        _draw_arm(ax, robot, solutions[name][0].q0, boundary)
+        ax.plot([], [], color="tab:blue", label="via-point reach")
+        ax.plot([], [], "o", mfc="none", mec="tab:green", label="via-point (t = 0.5 s)")
+        ax.plot([], [], color="tab:purple", label="hitting (arrow: 0.1 s of v*)")
+        ax.set_title(f"{name}\nworst via miss {worst_via:.1e} m, worst velocity error {100 * worst_v:.2g} %", fontsize=10)
+        ax.legend(loc="lower left", fontsize=8)
+    fig.suptitle("Via-points and hitting (simulated hand paths)")
     return _save(fig, path)

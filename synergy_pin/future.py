@@ -1,0 +1,191 @@
+"""The paper's future work, measured: Figures 4 (learned map) and 5 (via-points, hitting) and their numbers.
+
+Edge module (prints nothing, writes files). ``synergy-pin reproduce future --out DIR``
+and ``scripts/future_work.py`` run :func:`future_work`; it is kept out of
+``reproduce all`` so that stays fast (it takes about a minute).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from typing import Any, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .exceptions import SimulationError
+from .fileio import ensure_dir, write_json
+from .kinematics import ee_positions, sample_workspace
+from .learning import learn_map
+from .robot import Robot
+from .solver import SolveOptions
+from .solver.kernels import combine
+from .synergies import SynergySet
+from .synthesis import Exploration, develop, explore
+from .tasks import Hitting, Task, ViaPoint
+from .tasks.sets import reach_targets
+from .trajectory import Trajectory, trapezoid_weights
+
+__all__ = ["future_work", "via_tasks", "hitting_tasks", "learning_curve", "with_proto_tasks"]
+
+OPEN = SolveOptions(verify=True, best_fit=True)
+REFINED = SolveOptions(verify=True, refine=True, best_fit=True, refine_max_iter=15)
+
+
+def via_tasks(robot: Robot, n: int, seed: int, t_via: float = 0.5, offset: float = 0.03, mode: str = "auto") -> list[Task]:
+    """``n`` via-point reaches: targets 8-15 cm away; the via-point at the path's midpoint, ``offset`` [m] to its side."""
+    p0 = ee_positions(robot, robot.q0)
+    targets, _ = reach_targets(robot, n, (0.08, 0.15), seed=seed)
+    axes = list(robot.task_axes)[:2]
+    out: list[Task] = []
+    for p in targets:
+        d = (p - p0)[axes]
+        side = np.zeros(3)
+        side[axes] = np.array([-d[1], d[0]]) / max(float(np.linalg.norm(d)), 1e-12)
+        out.append(ViaPoint(0.5 * (p0 + p) + offset * side, t_via, p, mode=mode))
+    return out
+
+
+def hitting_tasks(robot: Robot, n: int, seed: int, speed: float = 0.3, mode: str = "auto") -> list[Task]:
+    """``n`` hitting tasks: targets 8-15 cm away, hit at ``speed`` [m/s] along the start-to-target direction."""
+    p0 = ee_positions(robot, robot.q0)
+    targets, _ = reach_targets(robot, n, (0.08, 0.15), seed=seed)
+    return [Hitting(p, speed * (p - p0) / np.linalg.norm(p - p0), mode=mode) for p in targets]
+
+
+def _summary(sols: Sequence[Any]) -> dict[str, float | None]:
+    ds = [s.to_dict() for s in sols]
+    out: dict[str, float | None] = {}
+    for key in ("err_interpolation", "err_projection", "hand_error", "err_via", "err_via_plan", "err_final_velocity_rel"):
+        vals = [d[key] for d in ds if d.get(key) is not None]
+        out[f"{key}_mean"] = float(np.mean(vals)) if vals else None
+        out[f"{key}_max"] = float(np.max(vals)) if vals else None
+    return out
+
+
+def with_proto_tasks(base: SynergySet, full: SynergySet, pool: Sequence[Task], n_add: int) -> tuple[SynergySet, list[int]]:
+    """``base`` with ``n_add`` proto-tasks from ``pool`` added greedily, solved with ``full``.
+
+    Each new proto-task is the pool task the current set interpolates worst
+    (largest err_I, where it cannot meet its conditions at all; else largest
+    err_P); its plan Θ0α becomes a response, Φ = D(Θ) its synergy.
+    """
+    syn, chosen = base, []
+    for _ in range(n_add):
+        sols = syn.solve_many(list(pool), options=SolveOptions(verify=False, best_fit=True))
+        err_i = np.array([s.err_interpolation for s in sols])
+        err_p = np.array([s.err_projection for s in sols])
+        score = err_i if err_i.max() > 1e-6 else err_p
+        score[chosen] = -np.inf
+        k = int(np.argmax(score))
+        chosen.append(k)
+        plan = full.solve(pool[k], options=SolveOptions(verify=False, best_fit=True)).trajectory
+        theta = Trajectory(syn.t, np.concatenate([syn.theta.q, plan.q]), np.concatenate([syn.theta.v, plan.v]),
+                           np.concatenate([syn.theta.a, plan.a]))
+        syn = SynergySet.from_responses(syn.robot, theta, syn.q0, info={**base.info, "extra_proto_tasks": len(chosen)})
+    return syn, chosen
+
+
+def learning_curve(syn: SynergySet, sizes: Sequence[int], *, seed: int = 0, n_held_out: int = 25,
+                   kinds: Sequence[str] = ("linear", "gp")) -> dict[str, Any]:
+    """Held-out open-loop landing error and err_P of learned maps against the number of trials, and of exact D.
+
+    err_P of a learned mix β̂ is ``sqrt(∫‖D(Θα) − Φβ̂‖² dt)``; computing it uses D,
+    for the measurement only (the learned controller itself never calls D).
+    """
+    robot = syn.robot
+    q = sample_workspace(robot, n_held_out, seed=seed + 1000, margin=0.05)
+    exact = syn.solve_many(q_targets=q, options=OPEN)
+    alpha = np.stack([s.alpha for s in exact])
+    u_ideal = np.stack([s.torques_ideal for s in exact])
+    w = trapezoid_weights(syn.duration, syn.n_steps)
+
+    def err_p(beta: NDArray[np.float64]) -> NDArray[np.float64]:
+        d = u_ideal - combine(beta, syn.phi)
+        return np.sqrt(np.einsum("n,mnj->m", w, d**2))
+
+    out: dict[str, Any] = {
+        "sizes": list(sizes),
+        "exact_D": {"hand_error_mean": float(np.mean([s.hand_error for s in exact])),
+                    "hand_error_max": float(np.max([s.hand_error for s in exact])),
+                    "err_projection_mean": float(np.mean([s.err_projection for s in exact]))},
+    }
+    for kind in kinds:
+        t0 = time.perf_counter()
+        lmap = learn_map(syn, max(sizes), seed=seed, kind=kind)
+        rows = []
+        for n in sizes:
+            m = lmap.refit(n) if n < lmap.data.size else lmap
+            sols = syn.solve_many(q_targets=q, options=OPEN, model="learned", learned_map=m)
+            he = np.array([s.hand_error for s in sols])
+            ep = err_p(m.predict(alpha))
+            rows.append({"trials": n, "fitted": m.data.usable().size, "hand_error_mean": float(he.mean()),
+                         "hand_error_max": float(he.max()), "err_projection_mean": float(ep.mean())})
+        out[kind] = {"curve": rows, "seconds": time.perf_counter() - t0, "info": lmap.info}
+    return out
+
+
+def _via_hit_study(name: str, syn: SynergySet, tasks: dict[str, list[Task]]) -> dict[str, Any]:
+    res: dict[str, Any] = {"set": name, "n_synergies": syn.n_synergies}
+    for label, ts in tasks.items():
+        res[label] = {}
+        for key, opts in (("open_loop", OPEN), ("refined", REFINED)):
+            try:
+                res[label][key] = _summary(syn.solve_many(ts, options=opts))
+            except SimulationError as exc:  # recorded, not hidden: the figure's JSON says it diverged
+                res[label][key] = {"diverged": str(exc)}
+    return res
+
+
+def future_work(out_dir: str | os.PathLike[str], *, seed: int = 0, n_tasks: int = 10, trials: Sequence[int] = (7, 50, 100, 200, 350, 500),
+                ur5: bool = True) -> dict[str, Any]:
+    """Figures 4 and 5 and ``future_work.json`` in ``out_dir``; returns the numbers."""
+    from . import plots
+
+    out = ensure_dir(out_dir)
+    t0 = time.perf_counter()
+    arm = Robot.load("planar_arm_2dof")
+    _, full = explore(arm, Exploration("random", 90, 1.0, 1000), seed=seed)
+    dev = develop(full, target_error=1e-3, max_synergies=12, seed=seed, mode="posture").synergies
+    record: dict[str, Any] = {"settings": {"seed": seed, "n_tasks": n_tasks, "t_via": 0.5, "via_offset_m": 0.03,
+                                           "hit_speed_m_s": 0.3}}
+    tasks = {"via": via_tasks(arm, n_tasks, seed + 7), "hitting": hitting_tasks(arm, n_tasks, seed + 8)}
+    record["planar_arm_2dof"] = [_via_hit_study("full (90 random)", full, tasks), _via_hit_study("developed (point-to-point)", dev, tasks)]
+
+    # Development table: does a point-to-point set solve via-points, and do via proto-tasks help?
+    pool = via_tasks(arm, 30, seed + 11) + hitting_tasks(arm, 10, seed + 12)
+    more_ptp = develop(full, target_error=1e-9, max_synergies=dev.n_synergies + 3, seed=seed, mode="posture").synergies
+    with_via, chosen = with_proto_tasks(dev, full, pool, 3)
+    held_ptp = [t for t in via_tasks(arm, n_tasks, seed + 7)]
+    from .tasks import HandReach
+
+    ptp_tasks: list[Task] = [HandReach(getattr(t, "p_target")) for t in held_ptp]
+    table = []
+    for name, syn in (("point-to-point", dev), ("point-to-point +3", more_ptp), ("+3 via/hitting proto-tasks", with_via)):
+        row = {"set": name, "n_synergies": syn.n_synergies}
+        for label, ts in (("point_to_point", ptp_tasks), ("via", tasks["via"]), ("hitting", tasks["hitting"])):
+            row[label] = _summary(syn.solve_many(ts, options=OPEN))
+        table.append(row)
+    record["development_table"] = {"rows": table, "added_pool_indices": chosen}
+
+    # Figure 4: learning curves.
+    curves = {"planar_arm_2dof": learning_curve(dev, trials, seed=seed)}
+    if ur5:
+        robot = Robot.load("ur5")
+        _, full5 = explore(robot, Exploration("minimum-jerk", 60, 1.0, 1000), seed=seed)
+        dev5 = develop(full5, target_error=1e-3, max_synergies=20, grid_size=200, seed=seed, mode="hand").synergies
+        curves["ur5"] = learning_curve(dev5, [dev5.n_synergies] + [n for n in trials if n > dev5.n_synergies], seed=seed, kinds=("linear",))
+        t5 = {"via": via_tasks(robot, max(3, n_tasks // 2), seed + 7), "hitting": hitting_tasks(robot, max(3, n_tasks // 2), seed + 8)}
+        record["ur5"] = [_via_hit_study("full (60 minimum-jerk)", full5, t5)]
+    record["learning"] = curves
+    plots.fig4_learning(curves, out / "fig4_learning.png")
+    fig_tasks = tasks["via"][:4] + tasks["hitting"][:3]
+    plots.fig5_via_hitting(arm, {"full set": full.solve_many(fig_tasks, options=REFINED),
+                                 "developed set, open loop": dev.solve_many(fig_tasks, options=OPEN),
+                                 "developed set, refined": dev.solve_many(fig_tasks, options=REFINED)},
+                           out / "fig5_via_hitting.png")
+    record["seconds"] = time.perf_counter() - t0
+    write_json(out / "future_work.json", record)
+    return record
+
