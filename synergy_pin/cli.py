@@ -494,8 +494,8 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["table1", "figures", "all", "future"],
         help="table1: maximum errors of the full exploration sets (100 minimum-jerk, 90 random signals) on 13 "
         "circle targets; figures: Figures 1-3 (exploration, development, random subsets and PCA) with the "
-        "numbers behind them; all: both; future: the paper's future work, Figures 4 (a learned map instead of D, '
-        'on the planar arm and ur5) and 5 (via-points and hitting) with future_work.json (about a minute; not in all)",
+        "numbers behind them; all: both; future: the paper's future work, Figures 4 (a learned map instead of D, "
+        "on the planar arm and ur5) and 5 (via-points and hitting) with future_work.json (about 2 minutes; not in all)",
     )
     rep.add_argument("--out", required=True, metavar="DIR", help="folder for the results (created if missing)")
     _add_common(rep)
