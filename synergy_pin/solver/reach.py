@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Callable
 from functools import cached_property
 from typing import Sequence
 
@@ -13,7 +14,8 @@ from ..dynamics import mass_matrix, simulate
 from ..exceptions import InvalidInputError
 from ..limits import JointLimits, TorqueLimits
 from ..robot import Robot
-from ..tasks import Goal, HandReach, Task
+from ..tasks import Goal, Task
+from ..tasks.via import PathGoal, TimedTask
 from ..tasks.conditions import START_ROWS, Row
 from ..tonic import check_tonic, tonic_torque
 from ..trajectory import Trajectory, trapezoid_weights
@@ -22,11 +24,15 @@ from .hand import CRITERIA, hand_metric, solve_hand, solve_hand_batch
 from .interpolation import combine_plan, plan_bounds, within_joint_limits
 from .kernels import Interpolator, Projector, combine, constraint_matrix
 from .projection import TorqueBounds, torque_bounds, within_torque_limits
+from .paths import PathConditions, PathTargets, interpolate_paths
 from .refine import DEFAULT_TOL, RefineTargets, Refinement, refine
 from .solution import Evaluation, Solution
 from .steps import ForwardCheck, Interpolation, Projection, forward_check, ideal_torques, interpolate, project
 
-__all__ = ["ReachSolver", "ReachResult", "SolveOptions", "PLAN_MARGIN", "PROJECTIONS", "check_projection"]
+__all__ = ["ReachSolver", "ReachResult", "SolveOptions", "Actuation", "PLAN_MARGIN", "PROJECTIONS", "check_projection"]
+
+#: How a plan becomes a synergy mix, when not by the paper's steps 2-3: (interpolation, options) -> projection.
+Actuation = Callable[[Interpolation, "SolveOptions"], Projection]
 
 #: The projection's metric: how torque errors are counted when the synergies are mixed.
 #:
@@ -241,11 +247,14 @@ class ReachSolver:
         A ``HandReach`` left on ``mode="auto"`` takes the set's own ``hand_mode``
         (the way its proto-tasks were posed in development), when known.
         """
-        out = []
+        out: list[Goal] = []
         for t in tasks:
-            if isinstance(t, HandReach) and t.mode == "auto" and self.hand_mode in ("hand", "posture"):
+            if getattr(t, "mode", None) == "auto" and self.hand_mode in ("hand", "posture") and hasattr(t, "with_mode"):
                 t = t.with_mode(self.hand_mode)
-            out.append(t.resolve(self.robot, self.q0))
+            if isinstance(t, TimedTask):  # via-points and hitting need the time grid
+                out.append(t.resolve_on(self.robot, self.q0, self.theta.t))
+            else:
+                out.append(t.resolve(self.robot, self.q0))
         return out
 
     # ------------------------------------------------------------------- steps
@@ -368,24 +377,51 @@ class ReachSolver:
         u = combine(beta, self.phi)
         return u if tonic is None else u + tonic
 
-    def run(self, batch: ReachBatch, options: SolveOptions = SolveOptions()) -> ReachResult:
-        """All steps for one batch, as ``options`` ask."""
-        interp = self.interpolate(batch, options)
-        tonic = tonic_torque(self.robot, self.tonic, interp.trajectory.q, self.q0)
-        proj = self.project(ideal_torques(self.robot, interp), options, tonic)
+    def run(
+        self,
+        batch: ReachBatch,
+        options: SolveOptions = SolveOptions(),
+        *,
+        paths: PathConditions | None = None,
+        actuation: Actuation | None = None,
+    ) -> ReachResult:
+        """All steps for one batch, as ``options`` ask.
+
+        ``paths``: the via-points and final hand velocities of a batch of path
+        tasks (:mod:`.paths`); ``actuation``: how a plan becomes a synergy mix
+        instead of the paper's steps 2-3 (``β = Φ⁺(D(Θα) − τ_tonic)``), e.g. a map
+        learned from observed data (:mod:`synergy_pin.learning`), which never calls D.
+        """
+        interp = self.interpolate(batch, options) if paths is None else interpolate_paths(self, batch, paths, options)
+        if actuation is None:
+            tonic = tonic_torque(self.robot, self.tonic, interp.trajectory.q, self.q0)
+            proj = self.project(ideal_torques(self.robot, interp), options, tonic)
+        else:
+            if self.tonic != "none":
+                raise InvalidInputError(
+                    f"this set keeps a tonic torque ({self.tonic!r}) outside its synergies, which a learned "
+                    "actuation cannot supply; learn the map on a set with tonic='none'"
+                )
+            tonic = None
+            proj = actuation(interp, options)
         fwd = None
         open_loop = None
         refinement = None
-        assert batch.hand_space is not None and batch.hand is not None
-        hand_goal = np.where(batch.hand_space[:, None], batch.hand, np.nan)
+        assert batch.hand_space is not None and batch.hand is not None and interp.q_final is not None
+        if paths is None:
+            hand_goal = np.where(batch.hand_space[:, None], batch.hand, np.nan) if batch.hand_space.any() else None
+        else:
+            hand_goal = np.where(batch.is_hand[:, None], batch.hand, np.nan)
         if options.verify or options.refine:
-            assert interp.q_final is not None
             u = self.actuation(proj.beta, tonic)
             sim = simulate(self.robot, u, self.q0, self.duration)
-            fwd = forward_check(self.robot, sim, u, interp.q_final, hand_goal if batch.hand_space.any() else None)
+            fwd = forward_check(self.robot, sim, u, interp.q_final, hand_goal)
         if options.refine:
-            assert fwd is not None and interp.q_final is not None
-            targets = RefineTargets.build(self.robot, interp.q_final, batch.hand)
+            assert fwd is not None
+            targets: RefineTargets = (
+                RefineTargets.build(self.robot, interp.q_final, batch.hand) if paths is None
+                else PathTargets.for_paths(self.robot, interp.q_final, batch.hand, paths)
+            )
             refinement = refine(
                 self.robot, self.phi, self.q0, self.duration, proj.beta, fwd.trajectory, targets,
                 torque=self.torque_bounds if options.torque_limits else None,
@@ -401,14 +437,30 @@ class ReachSolver:
             inside = inside & lim.inside(fwd.trajectory.q, axis=1)
         return ReachResult(batch, interp, proj, fwd, inside, open_loop, refinement, tonic)
 
-    def solve(self, tasks: Sequence[Task], options: SolveOptions = SolveOptions()) -> list[Solution]:
-        """Solutions in the order of ``tasks``; tasks with different conditions run as separate batches."""
+    def solve(
+        self,
+        tasks: Sequence[Task],
+        options: SolveOptions = SolveOptions(),
+        *,
+        actuation: Actuation | None = None,
+        controller: str = "dynamics",
+    ) -> list[Solution]:
+        """Solutions in the order of ``tasks``, of any kind; tasks with different conditions run as separate batches.
+
+        ``actuation``/``controller``: see :meth:`run` (``controller`` names it in the solutions).
+        """
         goals = self.goals(tasks)
+        groups: dict[tuple[bool, tuple[Row, ...]], tuple[list[int], list[Goal]]] = {}
+        for i, g in enumerate(goals):
+            idx, gs = groups.setdefault((isinstance(g, PathGoal), g.rows), ([], []))
+            idx.append(i)
+            gs.append(g)
         out: list[Solution | None] = [None] * len(goals)
-        for idx, group in group_goals(goals):
-            sols = self.run(self.batch(group), options).solutions(self.phi)
-            for i, s in zip(idx, sols):
-                out[i] = s
+        for (is_path, _), (idx, group) in groups.items():
+            paths = PathConditions.from_goals(self.robot, group) if is_path else None  # type: ignore[arg-type]
+            res = self.run(self.batch(group), options, paths=paths, actuation=actuation)
+            for i, sol in zip(idx, res.solutions(self.phi)):
+                out[i] = sol if controller == "dynamics" else replace(sol, controller=controller)
         return [s for s in out if s is not None]
 
     def evaluate(self, q_targets: NDArray[np.float64], options: SolveOptions = SolveOptions(verify=False, best_fit=True), *, chunk: int = 512) -> Evaluation:
