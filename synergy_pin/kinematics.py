@@ -130,6 +130,7 @@ def inverse_kinematics(
     damping: float = 1e-3,
     restarts: int = 16,
     seed: int = 0,
+    closest: bool = False,
 ) -> NDArray[np.float64]:
     """Joint posture (nv,) [rad | m] whose end effector is at ``target`` [m].
 
@@ -142,7 +143,9 @@ def inverse_kinematics(
     are needed, the converged solution closest to ``q_init`` wins.
 
     Raises :class:`UnreachableTargetError` when no posture within the limits
-    puts the end effector within ``tol`` metres of the target.
+    puts the end effector within ``tol`` metres of the target, unless
+    ``closest``: then the posture reached from ``q_init`` that came closest is
+    returned (a start for solvers that judge reachability themselves).
     """
     p_target = task_target(robot, target)
     axes = list(robot.task_axes)
@@ -170,12 +173,14 @@ def inverse_kinematics(
         return q, err, best
 
     best: tuple[NDArray[np.float64], float] | None = None
-    q, err, closest = solve_from(start)
+    q, err, nearest = solve_from(start)
     if err < tol:
+        return q
+    if closest:
         return q
     for _ in range(restarts):
         q, err, near = solve_from(flo + (fhi - flo) * rng.random(robot.nv))
-        closest = min(closest, near)
+        nearest = min(nearest, near)
         if err < tol:
             dist = float(np.linalg.norm(robot.difference(q, start)))
             if best is None or dist < best[1]:
@@ -183,7 +188,7 @@ def inverse_kinematics(
     if best is None:
         raise UnreachableTargetError(
             f"end-effector target {np.round(p_target, 6).tolist()} m is out of reach of "
-            f"'{robot.source}' within its joint limits (closest approach {closest:.3g} m); "
+            f"'{robot.source}' within its joint limits (closest approach {nearest:.3g} m); "
             "pick a target inside the workspace"
         )
     return best[0]

@@ -173,6 +173,17 @@ class SynergySet:
         info["adapted_from_fingerprint"] = self.robot.fingerprint
         return SynergySet.from_responses(robot, self.theta, self.q0, info=info, tonic=self.tonic, projection=self.projection)
 
+    def with_tonic(self, tonic: str) -> "SynergySet":
+        """The same responses with another tonic mode: each synergy's total actuation
+        ``τ_tonic(θ_k) + φ_k`` is kept, and split again with the new mode."""
+        check_tonic(tonic)
+        if tonic == self.tonic:
+            return self
+        old = tonic_torque(self.robot, self.tonic, self.theta.q, self.q0)
+        new = tonic_torque(self.robot, tonic, self.theta.q, self.q0)
+        total = self.phi if old is None else self.phi + old
+        return dataclasses.replace(self, phi=total if new is None else total - new, tonic=tonic)
+
     def with_projection(self, projection: str) -> "SynergySet":
         """The same synergies and responses, projecting in another metric (see ``projection``)."""
         return dataclasses.replace(self, projection=check_projection(projection))

@@ -195,8 +195,8 @@ def solve_hand(
     alpha, p, J, err = _restore(robot, data, q0, delta_T, C_rest, d_rest, p_star, axes, alpha, p, J, err, Winv_half, rtol, tol, 10)
     if not err < max(1e-9, tol) and not best_fit:
         raise UnreachableTargetError(
-            f"the responses cannot put the hand at {np.round(np.asarray(p_target, dtype=float), 6).tolist()} m "
-            f"(closest {err:.3g} m after {it} iterations); pick a target inside the workspace, or solve it "
+            f"hand target {np.round(np.asarray(p_target, dtype=float), 6).tolist()} m is out of reach of this set's "
+            f"responses (closest {err:.3g} m after {it} iterations); pick a target inside the workspace, or solve it "
             "through an inverse-kinematics posture (HandReach(..., mode='posture'))",
             target=np.asarray(p_target, dtype=float).tolist(), miss=err,
         )

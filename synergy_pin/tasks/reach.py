@@ -93,7 +93,8 @@ class HandReach(Task):
         if self.mode not in HAND_MODES:
             raise InvalidInputError(f"HandReach mode {self.mode!r} is unknown; choose one of {', '.join(HAND_MODES)}")
         p = task_target(robot, self.p_target)
-        qt = inverse_kinematics(robot, p, q_init=q0)
         redundant = robot.nv > len(robot.task_axes)
         hand_space = self.mode == "hand" or (self.mode == "auto" and redundant)
+        # A hand-space solve only starts from the IK posture and judges reachability itself.
+        qt = inverse_kinematics(robot, p, q_init=q0, closest=hand_space)
         return _reach_goal(self, robot, qt, p, hand_space)
