@@ -60,3 +60,17 @@ class FingerprintMismatchError(SynergyPinError):
 
 class SimulationError(SynergyPinError):
     """The forward simulation diverged (non-finite state)."""
+
+
+class ModelCheckError(RobotLoadError):
+    """A model check failed in strict mode (``Robot.load(..., strict=True)``, ``--strict``).
+
+    Attributes: ``issues``, the :class:`~synergy_pin.robot.checks.ModelIssue` records found.
+    """
+
+
+class SynergyPinWarning(RuntimeWarning):
+    """Something the user should change, though synergy-pin can go on: a start posture near a
+    singularity or a joint limit, an inertia that breaks the triangle inequality, friction that
+    is ignored, held-out reaches that miss. The message says what to change; the command line
+    prints it as one line ``synergy-pin: warning: ...``."""

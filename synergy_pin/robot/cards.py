@@ -12,20 +12,37 @@ A card is a JSON object with these keys, all optional:
 
 The cards of the bundled arms and of the example-robot-data arms live in
 ``models/cards/<name>.json``. A user's URDF ``arm.urdf`` picks up a side-car
-card ``arm.json`` next to it.
+card ``arm.json`` next to it; ``Robot.load(..., card="my_arm.json")`` (command
+line: ``--card my_arm.json``) reads one from anywhere instead, so a URDF in a
+read-only folder can have one too. An explicit card replaces the side-car or
+shipped card as a whole (keys it leaves out take the defaults, not the other
+card's values).
+
+What the keys do at load (see :meth:`~synergy_pin.robot.Robot.load`):
+
+- ``q0`` lists one value per joint left after the card's ``lock`` list (or, when
+  the card has no ``lock``, after locking the recognised gripper joints), or one
+  per joint of the whole model. It must lie inside the joint limits. When
+  another lock list is chosen (``--lock``), the card's posture is kept on every
+  joint the two share; joints the card leaves free and the new list locks are
+  frozen at the card's value.
+- ``lock`` absent: gripper joints that can be recognised are locked
+  (:mod:`synergy_pin.robot.gripper`); ``[]`` locks nothing.
+- ``end_effector`` absent: the last frame of the main chain that is no gripper part.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from ..exceptions import RobotLoadError
 
-__all__ = ["ModelCard", "read_card", "CARD_KEYS"]
+__all__ = ["ModelCard", "read_card", "load_card", "CARD_KEYS"]
 
 CARD_KEYS = ("description", "end_effector", "q0", "lock", "workspace_span")
 
@@ -83,6 +100,20 @@ def read_card(path: Path) -> ModelCard | None:
         raise RobotLoadError(f"model card {path} is not valid JSON: {exc}") from None
     card = ModelCard.from_mapping(data, str(path))
     return ModelCard(card.description, card.end_effector, card.q0, card.lock, card.workspace_span, str(path))
+
+
+def load_card(card: "str | os.PathLike[str] | ModelCard") -> ModelCard:
+    """A card given explicitly: a :class:`ModelCard`, or the path of a JSON file that must exist."""
+    if isinstance(card, ModelCard):
+        return card
+    path = Path(os.fspath(card))
+    found = read_card(path)
+    if found is None:
+        raise RobotLoadError(
+            f"model card '{path}' does not exist; give a JSON file with keys {', '.join(CARD_KEYS)} "
+            "(see the README's 'Your own arm')"
+        )
+    return found
 
 
 def _is_number(v: Any) -> bool:

@@ -16,12 +16,17 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from ..exceptions import InvalidInputError
+import warnings
+
+from ..exceptions import InvalidInputError, ModelCheckError, SynergyPinWarning
 from ..threads import limit_blas_threads
 from ..limits import LIMIT_TOLERANCE, JointLimits, TorqueLimits
 from ..validation import as_float_array, count
 from . import loading
-from .cards import ModelCard
+from .cards import ModelCard, load_card
+from .checks import ModelIssue, StartCheck, mass_matrix_issue, model_issues, start_check
+from .gripper import gripper_joints, gripper_links
+from .urdf import read_facts
 from .chart import JointChart
 from .fingerprint import dynamics_fingerprint
 
@@ -58,7 +63,13 @@ class Robot:
     - ``workspace_span``: half-width [rad | m] of the joint box around ``q0`` that
       exploration, development grids and held-out reaches cover (``None``: the
       whole joint range). See :meth:`workspace_box`;
-    - ``n_threads``: threads for the batched dynamics.
+    - ``n_threads``: threads for the batched dynamics;
+    - ``card``: the model card used (``None`` when there was none);
+    - ``auto_locked``: ``(joint, reason)`` for the gripper joints locked because
+      they were recognised (no lock list was given, see :mod:`.gripper`);
+    - ``issues``: what the model checks found (:class:`~synergy_pin.robot.checks.ModelIssue`);
+    - ``q0_origin``: where ``q0`` came from: ``"argument"``, ``"card"``, ``"model"``
+      (the model's reference posture) or ``"mixed"``.
 
     A robot never changes: :meth:`with_q0` returns a new one.
     """
@@ -83,6 +94,9 @@ class Robot:
     urdf_path: str | None = None
     package_dirs: tuple[str, ...] = ()
     card: ModelCard | None = None
+    auto_locked: tuple[tuple[str, str], ...] = ()
+    issues: tuple[ModelIssue, ...] = ()
+    q0_origin: str = "model"
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -95,8 +109,10 @@ class Robot:
         q0: ArrayLike | None = None,
         n_threads: int | None = None,
         workspace_span: float | None = None,
+        card: str | os.PathLike[str] | ModelCard | None = None,
+        strict: bool = False,
     ) -> "Robot":
-        """Load a fixed-base arm.
+        """Load a fixed-base arm, check it, and say what was decided for it.
 
         Parameters
         ----------
@@ -106,43 +122,68 @@ class Robot:
             or an example-robot-data name (``"ur5"``, ``"panda"``, ...).
         end_effector:
             name of the frame to reach with; defaults to the model card's choice,
-            else the last frame of the chain.
+            else the last frame of the main chain that is no gripper part
+            (see :mod:`synergy_pin.robot.gripper`).
         locked_joints:
-            joints frozen at their start value with ``pin.buildReducedModel``
-            (e.g. gripper fingers). ``None`` uses the model card's list
-            (``[]`` locks nothing).
+            joints frozen with ``pin.buildReducedModel`` at their start value
+            (e.g. gripper fingers). ``None`` uses the model card's list, else the
+            gripper joints that can be recognised (``auto_locked`` says which);
+            ``[]`` locks nothing.
         q0:
-            (nv,) start posture [rad | m] in the (reduced) joint coordinates;
-            defaults to the model card's posture, else the model's own.
+            start posture [rad | m]: one value per joint left after locking, or one
+            per joint of the whole model (then the locked joints are frozen at
+            their values). Defaults to the model card's posture (adapted to the
+            lock list, see :func:`~synergy_pin.robot.loading.start_posture`), else
+            the model's own reference posture clipped onto the limits. A posture
+            from the argument or the card outside the limits raises
+            :class:`~synergy_pin.exceptions.JointLimitError`.
         n_threads:
             threads for the batched dynamics (default: all cores, or
             ``$SYNERGY_PIN_THREADS``).
         workspace_span:
             half-width [rad | m] of the region around ``q0`` to work in; default:
             the model card's value, else the whole joint range.
+        card:
+            a model card (a JSON file's path or a :class:`ModelCard`) to use
+            instead of the side-car ``<urdf>.json`` or the shipped card.
+        strict:
+            raise :class:`~synergy_pin.exceptions.ModelCheckError` when a model
+            check fails (non-positive mass, impossible inertia, ignored friction)
+            instead of warning.
+
+        Warnings (:class:`~synergy_pin.exceptions.SynergyPinWarning`) name each
+        model check that fails and a start posture that is singular or within 5 %
+        of a joint's range from a limit (:mod:`synergy_pin.robot.checks`). A mass
+        matrix that is singular at q0 is always an error.
         """
         limit_blas_threads()
         src = loading.resolve_source(source)
-        card = src.card() or ModelCard()
+        the_card = load_card(card) if card is not None else (src.card() or ModelCard())
         built = loading.build_model(src)
         loading.reject_floating_base(built.model, src.name)
-        lock = list(card.lock or ()) if locked_joints is None else list(locked_joints)
+        facts = read_facts(built.urdf_path)
+        grip = gripper_joints(built.model, facts)
+        card_lock = list(the_card.lock) if the_card.lock is not None else list(grip)
+        lock = card_lock if locked_joints is None else list(locked_joints)
+        auto = tuple((n, grip[n]) for n in lock if n in grip) if locked_joints is None and the_card.lock is None else ()
+        for n in lock:  # the same message as lock_joints, before the posture names the joints
+            if not built.model.existJointName(n):
+                loading.lock_joints(built, [n], src.name)
+        posture = loading.start_posture(built, src.name, card=the_card, card_lock=card_lock, lock=lock, q0=q0)
         if lock:
-            built = loading.lock_joints(built, lock, src.name)
+            built = loading.lock_joints(built, lock, src.name, posture.q_pin(built.model, built.q_ref))
         model = built.model
         loading.check_joint_types(model, src.name)
         chart = JointChart.of(model)
-        ee = loading.choose_end_effector(model, end_effector if end_effector is not None else card.end_effector, src.name)
+        ee = loading.choose_end_effector(
+            model, end_effector if end_effector is not None else the_card.end_effector, src.name,
+            gripper=list(grip), gripper_links=gripper_links(facts, grip),
+        )
         frame_id = loading.frame_index(model, ee)
         lower, upper, effort = loading.joint_limits(model, chart)
         threads = default_threads() if n_threads is None else count("n_threads", n_threads, 1)
-        if q0 is not None:
-            start = np.asarray(q0, dtype=float)
-        elif card.q0 is not None:
-            start = np.asarray(card.q0, dtype=float)
-        else:
-            # The model's own reference posture may sit on or just outside a limit.
-            start = np.clip(chart.from_pinocchio(built.q_ref), lower, upper)
+        start = posture.kept(lock)
+        issues = model_issues(facts, model, src.name)
         robot = cls(
             model=model,
             visual_model=built.visual,
@@ -159,13 +200,32 @@ class Robot:
             damping=np.array(model.damping, dtype=float).copy(),
             task_axes=loading.find_task_axes(model, frame_id, chart, lower, upper),
             locked_joints=tuple(lock),
-            workspace_span=_span(workspace_span if workspace_span is not None else card.workspace_span),
+            workspace_span=_span(workspace_span if workspace_span is not None else the_card.workspace_span),
             n_threads=threads,
             urdf_path=built.urdf_path,
             package_dirs=built.package_dirs,
-            card=card if card.path is not None else None,
-        )
-        return robot.with_q0(start)
+            card=the_card if (the_card.path is not None or card is not None) else None,
+            auto_locked=auto,
+            issues=tuple(issues),
+            q0_origin=posture.origin_of(lock),
+        ).with_q0(start)
+        bad_m = mass_matrix_issue(model, robot.to_pinocchio(robot.q0), robot.joint_names, src.name)
+        if bad_m is not None:
+            raise ModelCheckError(bad_m.message, issues=(bad_m,))
+        if issues and strict:
+            more = f" (and {len(issues) - 1} more finding{'s' if len(issues) > 2 else ''}; 'synergy-pin inspect' lists them)" if len(issues) > 1 else ""
+            raise ModelCheckError(f"strict mode: {issues[0].message}{more}", issues=tuple(issues))
+        for issue in issues:
+            warnings.warn(issue.message, SynergyPinWarning, stacklevel=2)
+        for text in robot.start_check().messages(_posture_name(robot.q0_origin)):
+            warnings.warn(text, SynergyPinWarning, stacklevel=2)
+        return robot
+
+    def start_check(self, q: ArrayLike | None = None) -> StartCheck:
+        """How good posture ``q`` (nv,) (default ``q0``) is as a start: hand conditioning, joints near a limit."""
+        x = self.q0 if q is None else self.check_configuration("q", q)
+        return start_check(self.model, self.ee_frame_id, self.to_pinocchio(x), x, self.lower, self.upper,
+                           self.joint_names, self.task_axes)
 
     def with_q0(self, q0: ArrayLike) -> "Robot":
         """The same arm with another start posture (nv,) [rad | m], checked against the limits."""
@@ -282,7 +342,12 @@ class Robot:
             "fingerprint": self.fingerprint,
             "joint_names": self.joint_names,
             "workspace_span": self.workspace_span,
+            "auto_locked": [n for n, _ in self.auto_locked],
         }
+
+
+def _posture_name(origin: str) -> str:
+    return {"argument": "q0 (given)", "card": "q0 (from the model card)", "model": "q0 (the model's own posture)"}.get(origin, "q0")
 
 
 def _span(value: Any) -> float | None:

@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from ..exceptions import RobotLoadError, UnsupportedJointError
+from ..exceptions import InvalidInputError, RobotLoadError, UnsupportedJointError
 from .cards import ModelCard, read_card
 from .chart import JointChart, is_continuous_joint
 
@@ -32,6 +32,9 @@ __all__ = [
     "resolve_source",
     "build_model",
     "lock_joints",
+    "StartPosture",
+    "start_posture",
+    "coordinate_joints",
     "check_joint_types",
     "choose_end_effector",
     "frame_index",
@@ -161,7 +164,11 @@ def _load_erd(name: str) -> BuiltModel:
             warnings.simplefilter("ignore", DeprecationWarning)
             from example_robot_data import robots_loader
     except ImportError:  # pragma: no cover - dependency is declared
-        raise RobotLoadError("example-robot-data is not installed; pip install example-robot-data") from None
+        # 4.3 shipped the loader inside example-robot-data; from 4.4 it is example-robot-data-loaders,
+        # which installs the same module (example_robot_data.robots_loader) beside the data.
+        raise RobotLoadError(
+            "the example-robot-data loader is not installed; pip install example-robot-data-loaders"
+        ) from None
     if name not in robots_loader.ROBOTS:
         arms = sorted(p.stem for p in CARDS_DIR.glob("*.json") if p.stem not in bundled_models())
         raise RobotLoadError(
@@ -205,9 +212,10 @@ def check_joint_types(model: pin.Model, src: str) -> None:
             )
 
 
-def lock_joints(built: BuiltModel, names: Sequence[str], src: str) -> BuiltModel:
-    """Freeze ``names`` at their reference value with ``pin.buildReducedModel``."""
-    model, visual, q_ref = built.model, built.visual, built.q_ref
+def lock_joints(built: BuiltModel, names: Sequence[str], src: str, q_lock: NDArray[np.float64] | None = None) -> BuiltModel:
+    """Freeze ``names`` with ``pin.buildReducedModel`` at ``q_lock`` (nq,), default the reference posture."""
+    model, visual = built.model, built.visual
+    q_ref = built.q_ref if q_lock is None else q_lock
     ids = []
     for n in names:
         if not model.existJointName(n):
@@ -226,6 +234,130 @@ def lock_joints(built: BuiltModel, names: Sequence[str], src: str) -> BuiltModel
     return BuiltModel(reduced, reduced_visual, q_keep, built.urdf_path, built.package_dirs)
 
 
+# ------------------------------------------------------------ start posture
+@dataclass(frozen=True)
+class StartPosture:
+    """The start posture over every one-coordinate joint of the full model, before locking.
+
+    ``names``: the joints, in model order; ``values`` (n,) [rad | m]; ``origin``
+    per joint: ``"argument"``, ``"card"`` or ``"model"`` (the model's own
+    reference posture, clipped onto the limits).
+    """
+
+    names: tuple[str, ...]
+    values: NDArray[np.float64]
+    origin: tuple[str, ...]
+
+    def q_pin(self, model: pin.Model, q_ref: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``q_ref`` (nq,) with these joints' values written in (continuous joints as cos, sin)."""
+        q = np.array(q_ref, dtype=float).copy()
+        for name, v in zip(self.names, self.values):
+            jm = model.joints[model.getJointId(name)]
+            if is_continuous_joint(jm):
+                q[jm.idx_q], q[jm.idx_q + 1] = np.cos(v), np.sin(v)
+            else:
+                q[jm.idx_q] = v
+        return q
+
+    def kept(self, lock: Sequence[str]) -> NDArray[np.float64]:
+        """The values of the joints not in ``lock``, in model order."""
+        locked = set(lock)
+        return np.array([v for n, v in zip(self.names, self.values) if n not in locked], dtype=float)
+
+    def origin_of(self, lock: Sequence[str]) -> str:
+        """Where the kept joints' values come from: one origin, or ``"mixed"``."""
+        locked = set(lock)
+        kinds = {o for n, o in zip(self.names, self.origin) if n not in locked}
+        return kinds.pop() if len(kinds) == 1 else ("mixed" if kinds else "model")
+
+
+def coordinate_joints(model: pin.Model) -> list[str]:
+    """Names of the joints with one coordinate (revolute, continuous, prismatic), in model order."""
+    return [str(model.names[j]) for j in range(1, model.njoints) if model.joints[j].nv == 1]
+
+
+def _joint_bounds(model: pin.Model, name: str) -> tuple[float, float]:
+    jm = model.joints[model.getJointId(name)]
+    if is_continuous_joint(jm):
+        return -np.inf, np.inf
+    lo, hi = float(model.lowerPositionLimit[jm.idx_q]), float(model.upperPositionLimit[jm.idx_q])
+    return (lo, hi) if lo < hi else (-np.inf, np.inf)
+
+
+def start_posture(
+    built: BuiltModel,
+    src: str,
+    *,
+    card: ModelCard,
+    card_lock: Sequence[str],
+    lock: Sequence[str],
+    q0: Any = None,
+) -> StartPosture:
+    """Combine the model's reference posture, the card's ``q0`` and the ``q0`` argument.
+
+    The card's ``q0`` lists one value per joint left after the card's lock list
+    (``card_lock``), or one per joint of the full model; the argument's ``q0``
+    one per joint left after ``lock``, or one per joint of the full model. So
+    a lock list other than the card's keeps the card's posture on every joint
+    they share: newly locked joints are frozen at the card's value, newly
+    unlocked ones start from the model's reference posture. Values from the
+    card or the argument must lie inside the joint limits
+    (:class:`~synergy_pin.exceptions.JointLimitError`); only the model's own
+    reference posture is clipped onto them.
+    """
+    from ..limits import JointLimits  # the limits module imports nothing from robot
+
+    model = built.model
+    names = coordinate_joints(model)
+    ref = []
+    for n in names:
+        jm = model.joints[model.getJointId(n)]
+        if is_continuous_joint(jm):
+            ref.append(float(np.arctan2(built.q_ref[jm.idx_q + 1], built.q_ref[jm.idx_q])))
+        else:
+            ref.append(float(built.q_ref[jm.idx_q]))
+    bounds = np.array([_joint_bounds(model, n) for n in names]).reshape(-1, 2)
+    values = np.clip(np.array(ref, dtype=float), bounds[:, 0], bounds[:, 1])
+    origin = ["model"] * len(names)
+
+    def place(given: Any, locked: Sequence[str], what: str, fix: str, error: type[Exception], kind: str) -> None:
+        arr = np.asarray(given, dtype=float).ravel()
+        kept = [i for i, n in enumerate(names) if n not in set(locked)]
+        if arr.size == len(kept):
+            idx = kept
+        elif arr.size == len(names):
+            idx = list(range(len(names)))
+        else:
+            lk = [n for n in names if n in set(locked)]
+            after = f" after locking {', '.join(lk)}" if lk else ""
+            also = f" (or {len(names)} with the locked joints)" if lk else ""
+            raise error(
+                f"{what} has {arr.size} value{'s' if arr.size != 1 else ''}, but '{src}' has {len(kept)} "
+                f"joint{'s' if len(kept) != 1 else ''}{after}{also}: {', '.join(names[i] for i in kept)}; {fix}"
+            )
+        if not np.all(np.isfinite(arr)):
+            raise error(f"{what} contains NaN or inf; {fix}")
+        sub = JointLimits(bounds[idx, 0], bounds[idx, 1], tuple(names[i] for i in idx))
+        sub.check(what, arr, what="choose a posture inside the joint limits" if kind == "argument"
+                  else "edit the card's q0 to lie inside the joint limits")
+        for i, v in zip(idx, arr):
+            values[i] = v
+            origin[i] = kind
+
+    if card.q0 is not None:
+        where = card.path or "given"
+        place(card.q0, card_lock, f"model card {where}: q0",
+              "edit the card's q0 (one value per joint, in this order, inside the joint limits)", RobotLoadError,
+              "card")
+    if q0 is not None:
+        try:
+            arr = np.asarray(q0, dtype=float)
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"q0 must be a list of numbers [rad | m], got {q0!r}") from None
+        place(arr, lock, "q0", "give one value per joint, inside the joint limits", InvalidInputError, "argument")
+    return StartPosture(tuple(names), values, tuple(origin))
+
+
 def frame_index(model: pin.Model, name: str) -> int:
     """Index of frame ``name``, preferring a body/operational frame when a fixed joint shares the name.
 
@@ -239,14 +371,29 @@ def frame_index(model: pin.Model, name: str) -> int:
     return min(matches, key=lambda i: rank.get(model.frames[i].type, 3))
 
 
-def choose_end_effector(model: pin.Model, requested: str | None, src: str) -> str:
-    """The requested frame (checked), else the last body or operational frame of the last joint."""
+def choose_end_effector(
+    model: pin.Model,
+    requested: str | None,
+    src: str,
+    gripper: Sequence[str] = (),
+    gripper_links: set[str] | None = None,
+) -> str:
+    """The requested frame (checked), else the last frame of the main chain.
+
+    The main chain ends at the deepest joint that is not a gripper joint
+    (``gripper``, see :mod:`.gripper`); its default frame is the deepest body
+    or operational frame that joint carries, never a link of the gripper
+    (``gripper_links``) nor one named like a finger, jaw, claw or knuckle.
+    """
+    from .gripper import end_frame, main_chain_end
+
     if requested is None:
-        last_joint = model.njoints - 1
-        for f in reversed(list(model.frames)):
-            if f.parentJoint == last_joint and f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME):
-                return str(f.name)
-        return str(model.frames[model.nframes - 1].name)
+        joint = main_chain_end(model, set(gripper))
+        name = end_frame(model, joint, gripper_links or set())
+        if name is not None:
+            return name
+        joint_frames = [f.name for f in model.frames if f.parentJoint == joint and f.type == pin.FrameType.JOINT]
+        return str(joint_frames[-1] if joint_frames else model.frames[model.nframes - 1].name)
     if requested not in [f.name for f in model.frames]:
         bodies = [f.name for f in model.frames if f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME)]
         raise RobotLoadError(f"end-effector frame '{requested}' is not in {src}; choose one of: " + ", ".join(bodies[-8:]))
