@@ -30,6 +30,7 @@ __all__ = [
     "sample_workspace",
     "workspace_boundary",
     "PathKnots",
+    "PATH_FAILURES",
 ]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -190,6 +191,10 @@ def inverse_kinematics(
 
 
 # ---------------------------------------------------------------------- paths
+#: Why a straight-line path is dropped, in the order the causes are checked.
+PATH_FAILURES = ("numerical failure", "singular", "joint limits", "off the line")
+
+
 @dataclass(frozen=True)
 class PathKnots:
     """Joint-space samples of straight end-effector paths, parametrised by s ∈ [0, 1].
@@ -198,6 +203,10 @@ class PathKnots:
     second derivatives with respect to the path parameter ``s`` (knots at
     ``s = linspace(0, 1, S+1)``). ``ok``: (K,) True where the path stayed inside
     the joint limits, away from singularities and on the straight line.
+    ``reasons``: (K,) why each path is not ok (one of :data:`PATH_FAILURES`, the
+    first that applies), ``""`` for the good ones; ``conditioning``: (K,) the
+    smallest singular value ratio of the task Jacobian along each path (0 where
+    it became singular). The knots of a path that is not ok are not meaningful.
     """
 
     s: NDArray[np.float64]
@@ -207,6 +216,12 @@ class PathKnots:
     ok: NDArray[np.bool_]
     p_start: NDArray[np.float64]
     p_end: NDArray[np.float64]
+    reasons: tuple[str, ...] = ()
+    conditioning: NDArray[np.float64] | None = None
+
+    def dropped(self) -> dict[str, int]:
+        """How many paths were dropped for each reason (only reasons that occurred)."""
+        return {r: n for r in PATH_FAILURES if (n := sum(1 for x in self.reasons if x == r))}
 
 
 def straight_line_paths(
@@ -228,9 +243,14 @@ def straight_line_paths(
     are exact derivatives of the integrated path, not finite differences.
 
     ``q_start``: (nv,) [rad | m]; ``p_targets``: (K, 3) [m].
-    A path is flagged not ``ok`` if it leaves the joint limits, if the task
-    Jacobian's singular value ratio drops below ``min_conditioning``, or if the
-    hand strays more than ``tol`` metres from the line.
+    A path is flagged not ``ok``, with its reason in ``reasons``, if its state
+    stops being finite ("numerical failure"), if the task Jacobian's singular
+    value ratio drops below ``min_conditioning`` ("singular"; a path whose
+    ``J Jᵀ`` cannot be inverted stops there), if it leaves the joint limits
+    ("joint limits") or if the hand strays more than ``tol`` metres from the
+    line ("off the line"). A failing path never stops the others: it is frozen
+    where it failed and the rest go on with the same arithmetic as if it had
+    not been in the batch.
     """
     axes = list(robot.task_axes)
     m_dim = len(axes)
@@ -243,6 +263,8 @@ def straight_line_paths(
     zeros = np.zeros(nv)
     conditioning = np.full(K, np.inf)
     worst_dev = np.zeros(K)
+    failed = np.zeros(K, dtype=bool)  # non-finite state
+    stuck = np.zeros(K, dtype=bool)  # J Jᵀ not invertible
 
     Jb = np.empty((K, m_dim, nv))
     jdot = np.empty((K, m_dim))
@@ -251,6 +273,13 @@ def straight_line_paths(
 
     def accel(s: float, q_b: NDArray[np.float64], dq_b: NDArray[np.float64], track: bool) -> NDArray[np.float64]:
         # Pinocchio per path (analytic J and J̇q'), then the linear algebra batched over K.
+        dead = failed | stuck
+        bad = dead | ~np.all(np.isfinite(q_b), axis=1) | ~np.all(np.isfinite(dq_b), axis=1)
+        if bad.any():
+            failed[bad & ~dead] = True
+            dead = failed | stuck
+            q_b = np.where(dead[:, None], q_start, q_b)
+            dq_b = np.where(dead[:, None], 0.0, dq_b)
         Q = robot.to_pinocchio(q_b)
         for k in range(K):
             pin.forwardKinematics(m, d, Q[k], dq_b[k], zeros)
@@ -258,17 +287,31 @@ def straight_line_paths(
             pb[k] = pin.updateFramePlacement(m, d, f).translation[axes]
             Jb[k] = pin.computeFrameJacobian(m, d, Q[k], f, _LWA)[axes, :]
         JJt = Jb @ Jb.transpose(0, 2, 1)
-        Jp = np.linalg.solve(JJt, Jb).transpose(0, 2, 1)  # (K, nv, m) right pseudo-inverse
+        # A J Jᵀ that cannot be inverted stops its path (the solve below would raise for the whole batch).
+        ev = np.linalg.eigvalsh(JJt)
+        newly = ~dead & ~(ev[:, 0] > 1e-14 * np.maximum(ev[:, -1], 1e-300))
+        if newly.any():
+            stuck[newly] = True
+            conditioning[newly] = 0.0
+            dead = failed | stuck
         e_p = p0[axes] + s * delta[:, axes] - pb
-        e_v = delta[:, axes] - np.einsum("kij,kj->ki", Jb, dq_b)
-        acc = np.einsum("kij,kj->ki", Jp, kp * e_p + kd * e_v - jdot)
-        if nv > m_dim:
-            null = eye - Jp @ Jb
-            acc -= kn * np.einsum("kij,kj->ki", null, dq_b)
+        if not dead.any():
+            acc = _path_accel(Jb, JJt, jdot, e_p, delta[:, axes], dq_b, kp, kd, kn, eye, nv > m_dim)
+        else:
+            live = ~dead
+            acc = np.zeros((K, nv))
+            acc[live] = _path_accel(Jb[live], JJt[live], jdot[live], e_p[live], delta[live][:, axes], dq_b[live],
+                                    kp, kd, kn, eye, nv > m_dim)
         if track:
-            sv = np.linalg.svd(Jb, compute_uv=False)
-            np.minimum(conditioning, sv[:, -1] / sv[:, 0], out=conditioning)
-            np.maximum(worst_dev, np.linalg.norm(e_p, axis=1), out=worst_dev)
+            live = ~dead
+            if live.all():
+                sv = np.linalg.svd(Jb, compute_uv=False)
+                np.minimum(conditioning, sv[:, -1] / sv[:, 0], out=conditioning)
+                np.maximum(worst_dev, np.linalg.norm(e_p, axis=1), out=worst_dev)
+            elif live.any():
+                sv = np.linalg.svd(Jb[live], compute_uv=False)
+                conditioning[live] = np.minimum(conditioning[live], sv[:, -1] / sv[:, 0])
+                worst_dev[live] = np.maximum(worst_dev[live], np.linalg.norm(e_p[live], axis=1))
         return acc
 
     S = n_knots
@@ -282,24 +325,49 @@ def straight_line_paths(
     J0 = ee_jacobians(robot, q_start)[axes, :]
     DQ[:, 0] = (np.linalg.pinv(J0) @ delta[:, axes].T).T
     q, dq = Qs[:, 0].copy(), DQ[:, 0].copy()
-    a1 = accel(0.0, q, dq, True)
-    for i in range(S):
-        s = s_grid[i]
-        DDQ[:, i] = a1
-        a2 = accel(s + h / 2, q + h / 2 * dq, dq + h / 2 * a1, False)
-        dq2 = dq + h / 2 * a1
-        a3 = accel(s + h / 2, q + h / 2 * dq2, dq + h / 2 * a2, False)
-        dq3 = dq + h / 2 * a2
-        a4 = accel(s + h, q + h * dq3, dq + h * a3, False)
-        dq4 = dq + h * a3
-        q = q + h / 6 * (dq + 2 * dq2 + 2 * dq3 + dq4)
-        dq = dq + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
-        Qs[:, i + 1], DQ[:, i + 1] = q, dq
-        a1 = accel(s + h, q, dq, True)
-    DDQ[:, S] = a1
-    inside = robot.joint_limits.inside(Qs, axis=1)
-    ok = inside & (conditioning >= min_conditioning) & (worst_dev <= tol)
-    return PathKnots(s_grid, Qs, DQ, DDQ, ok, p0, p_targets)
+    with np.errstate(over="ignore", invalid="ignore"):  # a diverging path is caught as a failure, not a warning
+        a1 = accel(0.0, q, dq, True)
+        for i in range(S):
+            s = s_grid[i]
+            DDQ[:, i] = a1
+            a2 = accel(s + h / 2, q + h / 2 * dq, dq + h / 2 * a1, False)
+            dq2 = dq + h / 2 * a1
+            a3 = accel(s + h / 2, q + h / 2 * dq2, dq + h / 2 * a2, False)
+            dq3 = dq + h / 2 * a2
+            a4 = accel(s + h, q + h * dq3, dq + h * a3, False)
+            dq4 = dq + h * a3
+            q = q + h / 6 * (dq + 2 * dq2 + 2 * dq3 + dq4)
+            dq = dq + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+            Qs[:, i + 1], DQ[:, i + 1] = q, dq
+            a1 = accel(s + h, q, dq, True)
+        DDQ[:, S] = a1
+        finite = np.all(np.isfinite(Qs), axis=(1, 2)) & np.all(np.isfinite(DQ), axis=(1, 2)) & np.all(np.isfinite(DDQ), axis=(1, 2))
+        inside = robot.joint_limits.inside(Qs, axis=1)
+    failed |= ~finite
+    singular = ~failed & (stuck | ~(conditioning >= min_conditioning))
+    limits = ~failed & ~singular & ~inside
+    off = ~failed & ~singular & ~limits & ~(worst_dev <= tol)
+    ok = ~(failed | singular | limits | off)
+    reasons = tuple(
+        "numerical failure" if failed[k] else "singular" if singular[k] else "joint limits" if limits[k]
+        else "off the line" if off[k] else "" for k in range(K)
+    )
+    return PathKnots(s_grid, Qs, DQ, DDQ, ok, p0, p_targets, reasons, np.where(failed, 0.0, conditioning))
+
+
+def _path_accel(
+    Jb: NDArray[np.float64], JJt: NDArray[np.float64], jdot: NDArray[np.float64], e_p: NDArray[np.float64],
+    delta: NDArray[np.float64], dq_b: NDArray[np.float64], kp: float, kd: float, kn: float,
+    eye: NDArray[np.float64], redundant: bool,
+) -> NDArray[np.float64]:
+    """``q''`` (K, nv) of the path law for a batch of paths whose ``J Jᵀ`` (K, m, m) is invertible."""
+    Jp = np.linalg.solve(JJt, Jb).transpose(0, 2, 1)  # (K, nv, m) right pseudo-inverse
+    e_v = delta - np.einsum("kij,kj->ki", Jb, dq_b)
+    acc = np.einsum("kij,kj->ki", Jp, kp * e_p + kd * e_v - jdot)
+    if redundant:
+        null = eye - Jp @ Jb
+        acc -= kn * np.einsum("kij,kj->ki", null, dq_b)
+    return acc
 
 
 # ------------------------------------------------------------------ workspace

@@ -32,6 +32,7 @@ from .dynamics import gravity_torque, inverse_dynamics, mass_matrix, simulate
 from .exceptions import InvalidInputError
 from .kinematics import ee_positions, sample_workspace, straight_line_paths
 from .robot import Robot
+from .robot.checks import SINGULAR_BELOW
 from .trajectory import time_grid
 from .validation import as_float_array, count, positive
 
@@ -44,7 +45,24 @@ __all__ = [
     "generate",
     "register",
     "kinds",
+    "describe_dropped",
+    "MIN_PATH_CONDITIONING",
 ]
+
+#: Straight-line exploration paths whose hand Jacobian's conditioning drops below this are dropped.
+MIN_PATH_CONDITIONING = SINGULAR_BELOW
+
+
+def describe_dropped(dropped: dict[str, int], too_close: int = 0) -> str:
+    """One clause for dropped candidates, e.g. ``"12 dropped: 9 joint limits, 3 singular"``; ``""`` for none."""
+    parts = dict(dropped)
+    if too_close:
+        parts = {"too close to the start": too_close, **parts}
+    parts = {k: v for k, v in parts.items() if v}
+    if not parts:
+        return ""
+    total = sum(parts.values())
+    return f"{total} dropped (" + ", ".join(f"{v} {k}" for k, v in parts.items()) + ")"
 
 
 @dataclass(frozen=True)
@@ -117,6 +135,14 @@ def minimum_jerk(
     The torques are ``D(q)``.
     """
     K, T, N, q_start = _check_common(robot, n_signals, duration, n_steps, q0)
+    start = robot.start_check(q_start)
+    if start.conditioning < MIN_PATH_CONDITIONING:
+        raise InvalidInputError(
+            "minimum-jerk exploration needs a start posture away from singularities, but at q0 the hand Jacobian "
+            f"on the task axes has singular values {', '.join(f'{v:.3g}' for v in start.singular_values)} "
+            f"(conditioning {start.conditioning:.2g} < {MIN_PATH_CONDITIONING:g}): no straight hand path can start "
+            "there. Give another start posture (--q0, or the model card's q0), or explore with random signals"
+        )
     p0 = ee_positions(robot, q_start)
     chosen_q: list[NDArray[np.float64]] = []
     chosen_dq: list[NDArray[np.float64]] = []
@@ -124,18 +150,27 @@ def minimum_jerk(
     targets: list[NDArray[np.float64]] = []
     s_knots = None
     drawn = 0
+    too_close = 0
+    dropped: dict[str, int] = {}
+    unused = 0
     for attempt in range(8):
         need = K - len(targets)
         n_cand = max(16, int(1.6 * need) + 8)
         qs = sample_workspace(robot, n_cand, seed=seed + 7919 * attempt, margin=margin)
         p = ee_positions(robot, qs)
-        p = p[np.linalg.norm(p - p0, axis=1) >= min_distance]
+        far = np.linalg.norm(p - p0, axis=1) >= min_distance
+        too_close += int(np.count_nonzero(~far))
+        p = p[far]
         drawn += p.shape[0]
         if p.shape[0] == 0:
             continue
-        knots = straight_line_paths(robot, q_start, p, n_knots=n_knots)
+        knots = straight_line_paths(robot, q_start, p, n_knots=n_knots, min_conditioning=MIN_PATH_CONDITIONING)
         s_knots = knots.s
-        for k in np.flatnonzero(knots.ok)[:need]:
+        for reason, n in knots.dropped().items():
+            dropped[reason] = dropped.get(reason, 0) + n
+        good = np.flatnonzero(knots.ok)
+        unused += max(0, good.size - need)
+        for k in good[:need]:
             chosen_q.append(knots.q[k])
             chosen_dq.append(knots.dq[k])
             chosen_ddq.append(knots.ddq[k])
@@ -144,8 +179,9 @@ def minimum_jerk(
             break
     if len(targets) < K:
         raise InvalidInputError(
-            f"found only {len(targets)} valid minimum-jerk paths out of {drawn} candidates "
-            f"(wanted {K}); the start posture may be too close to a joint limit or singularity"
+            f"found only {len(targets)} valid minimum-jerk paths out of {drawn} candidates (wanted {K}): "
+            f"{describe_dropped(dropped, too_close) or 'none dropped'}. The start posture may be too close to a "
+            "joint limit or singularity: try another --q0, a wider --span, or random signals"
         )
     assert s_knots is not None
     Q = np.stack(chosen_q)  # (K, S+1, nv)
@@ -173,6 +209,9 @@ def minimum_jerk(
         "min_distance": float(min_distance),
         "n_knots": int(n_knots),
         "q0": q_start.tolist(),
+        "candidates": int(drawn + too_close),
+        "dropped": {"too close to the start": too_close, **dropped} if too_close else dict(dropped),
+        "unused": int(unused),
     }
     return Signals(torques, "minimum-jerk", T, params, np.stack(targets))
 
