@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -25,7 +26,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import signals as signal_kinds
-from .exceptions import InvalidInputError, UnreachableTargetError
+from .dynamics import inverse_dynamics
+from .exceptions import InvalidInputError, SynergyPinWarning, UnreachableTargetError
 from .kinematics import ee_positions, inverse_kinematics, sample_workspace
 from .robot import Robot
 from .signals import Signals
@@ -56,6 +58,9 @@ __all__ = [
     "HeldOutReport",
     "WorkspaceGrid",
     "workspace_grid",
+    "torque_scale",
+    "assess_held_out",
+    "MISS_FRACTION",
 ]
 
 
@@ -65,17 +70,35 @@ class WorkspaceGrid:
 
     ``q``: (G, nv) joint targets [rad | m]; ``p``: (G, 3) their hand positions [m];
     ``shape``: ``(n0, n1)`` when ``q`` is a regular grid over two joints (so maps
-    can be drawn as a mesh), else ``None``.
+    can be drawn as a mesh), else ``None``; ``requested``: how many targets were
+    asked for (0: not recorded); ``dropped``: why the targets asked for and not
+    in the grid were dropped, reason -> count.
     """
 
     q: NDArray[np.float64]
     p: NDArray[np.float64]
     shape: tuple[int, int] | None
+    requested: int = 0
+    dropped: dict[str, int] = field(default_factory=dict)
 
     @property
     def size(self) -> int:
         return int(self.q.shape[0])
 
+    def describe(self) -> str:
+        """One line: how many targets, and why any asked for are missing."""
+        text = f"{self.size} targets"
+        if self.shape is not None and self.requested and self.size != self.requested:
+            text += f" (a regular {self.shape[0]} × {self.shape[1]} grid for the {self.requested} asked for)"
+        lost = {k: v for k, v in self.dropped.items() if v}
+        if lost:
+            text += (f" of {self.requested} asked for: {sum(lost.values())} dropped ("
+                     + ", ".join(f"{v} {k}" for k, v in lost.items()) + ")")
+        return text
+
+
+#: Why a posture-mode grid target is dropped on a redundant arm.
+IK_DROPPED = "inverse kinematics from q0 found no posture within the joint limits"
 
 #: How development poses its proto-tasks: see :func:`develop`.
 DEVELOPMENT_MODES = ("auto", "hand", "posture")
@@ -105,9 +128,10 @@ def workspace_grid(
       targets follow the same redundancy resolution as every other hand
       target (a sampled posture's null-space component is arbitrary and
       would not be reachable by combining responses). Targets whose IK fails
-      within the limits are dropped. With ``mode="hand"`` (hand targets solved in
-      hand space, where the synergies resolve the redundancy) the sampled
-      postures and their hand positions are kept as they are.
+      within the limits are dropped, and counted in the grid's ``dropped``. With
+      ``mode="hand"`` (hand targets solved in hand space, where the synergies
+      resolve the redundancy) the sampled postures and their hand positions are
+      kept as they are.
     """
     count("grid size", n, 4)
     if robot.nv == 2:
@@ -117,9 +141,10 @@ def workspace_grid(
         b = np.linspace(lo[1], hi[1], side)
         A, B = np.meshgrid(a, b, indexing="ij")
         q = np.stack([A.ravel(), B.ravel()], axis=1)
-        return WorkspaceGrid(q, ee_positions(robot, q), (side, side))
+        return WorkspaceGrid(q, ee_positions(robot, q), (side, side), int(n))
     q = sample_workspace(robot, n, seed=seed, margin=margin)
     p = ee_positions(robot, q)
+    dropped: dict[str, int] = {}
     if robot.nv > len(robot.task_axes) and development_mode(robot, mode) == "posture":
         sols = []
         for target in p:
@@ -127,11 +152,17 @@ def workspace_grid(
                 sols.append(inverse_kinematics(robot, target, restarts=0))
             except UnreachableTargetError:
                 continue
+        failed = int(p.shape[0] - len(sols))
         if not sols:
-            raise InvalidInputError("no workspace target could be solved by inverse kinematics from q0")
+            raise InvalidInputError(
+                f"none of the {p.shape[0]} workspace targets could be solved by inverse kinematics from q0 within the "
+                "joint limits; try another start posture (--q0) or hand-space development (mode='hand')"
+            )
         q = np.stack(sols)
         p = ee_positions(robot, q)
-    return WorkspaceGrid(q, p, None)
+        if failed:
+            dropped[IK_DROPPED] = failed
+    return WorkspaceGrid(q, p, None, int(n), dropped)
 
 
 def reduce(
@@ -196,6 +227,10 @@ class DevelopmentStep:
 class Development:
     """Result of :func:`develop`: the final reduced set and the history that led to it.
 
+    ``target_error`` is absolute [N·m·s^½]; when the target was given relative to
+    the arm's torque scale, ``relative_target`` is that fraction and
+    ``torque_scale`` [N·m·s^½] the scale (see :func:`torque_scale`).
+
     ``full_error_map`` (G,) err_P of the full exploration set and
     ``forward_error_map`` (G,) err_forward_ee of the final set are filled in
     by :func:`map_errors` (``None`` until then).
@@ -210,6 +245,8 @@ class Development:
     mode: str = "posture"
     full_error_map: NDArray[np.float64] | None = None
     forward_error_map: NDArray[np.float64] | None = None
+    torque_scale: float | None = None
+    relative_target: float | None = None
 
     @property
     def converged(self) -> bool:
@@ -245,6 +282,10 @@ class Development:
             "mean_err_projection": self.steps[-1].mean_error,
             "max_err_projection": self.steps[-1].max_error,
             "history_mean": [s.mean_error for s in self.steps],
+            "grid_requested": self.grid.requested,
+            "grid_dropped": dict(self.grid.dropped),
+            **({} if self.torque_scale is None else {"torque_scale": self.torque_scale}),
+            **({} if self.relative_target is None else {"target_error_relative": self.relative_target}),
         }
 
     def summary(self) -> dict[str, Any]:
@@ -279,8 +320,14 @@ def develop(
     n_initial: int = 2,
     mode: str = "auto",
     on_step: Callable[[DevelopmentStep], None] | None = None,
+    relative: bool = False,
+    scale: float | None = None,
 ) -> Development:
     """Grow a reduced synergy set from ``full`` until the mean grid error < ``target_error``.
+
+    ``target_error`` is in N·m·s^½, or, with ``relative=True``, a fraction of the
+    arm's torque scale (``scale`` [N·m·s^½], by default :func:`torque_scale` over
+    the grid), so that one number means the same on light and heavy arms.
 
     The first ``n_initial`` proto-tasks are grid targets drawn with ``seed``;
     each later one is the grid target with the highest projection error of the
@@ -299,6 +346,12 @@ def develop(
     g = grid if grid is not None else workspace_grid(full.robot, grid_size, seed=seed, mode=how)
     if g.size < 2:
         raise InvalidInputError("the workspace grid needs at least 2 targets")
+    rel: float | None = None
+    if relative:
+        rel = tol
+        if scale is None:
+            scale = torque_scale(full.robot, g.q, full.duration, full.n_steps, q0=full.q0)
+        tol = rel * positive("torque scale", scale)
     rng = np.random.default_rng(seed)
     chosen = list(rng.choice(g.size, size=min(n_initial, cap, g.size), replace=False))
     steps: list[DevelopmentStep] = []
@@ -323,8 +376,41 @@ def develop(
         masked[chosen] = -np.inf
         added = int(np.argmax(masked))
         chosen.append(added)
-    dev = Development(reduced, g, tuple(steps), tol, cap, int(seed), how)
+    dev = Development(reduced, g, tuple(steps), tol, cap, int(seed), how, torque_scale=scale, relative_target=rel)
     return dataclasses.replace(dev, synergies=reduced.with_info(development=dev.record()))
+
+
+def torque_scale(
+    robot: Robot, q_targets: NDArray[np.float64], duration: float, n_steps: int, *,
+    q0: NDArray[np.float64] | None = None, max_targets: int = 100,
+) -> float:
+    """The arm's torque scale [N·m·s^½]: what a typical reach's torque weighs in err_P's norm.
+
+    For each joint target (G, nv) [rad | m], the joint-space minimum-jerk path
+    from ``q0`` to it in ``duration`` [s] on ``n_steps`` steps, its torque
+    ``u = D(q)`` (holding torque and damping included) and that torque's L2 norm
+    ``sqrt(∫ ‖u‖² dt)`` (trapezoidal weights, as err_P); the scale is the RMS of
+    these norms. At most ``max_targets`` targets, evenly spaced in the list,
+    are used. A relative error ``err_P / scale`` then means the same on a light
+    arm and on a heavy one.
+    """
+    from .signals import minimum_jerk_profile
+    from .trajectory import time_grid, trapezoid_weights
+
+    start = robot.q0 if q0 is None else np.asarray(q0, dtype=float)
+    q_t = np.asarray(q_targets, dtype=float).reshape(-1, robot.nv)
+    if q_t.shape[0] > max_targets:
+        q_t = q_t[np.linspace(0, q_t.shape[0] - 1, max_targets).round().astype(int)]
+    t = time_grid(duration, n_steps)
+    s, ds, dds = minimum_jerk_profile(t, duration)
+    w = trapezoid_weights(duration, n_steps)
+    total = 0.0
+    for chunk in range(0, q_t.shape[0], 25):  # (25, N+1, nv) at a time
+        dq = robot.difference(q_t[chunk:chunk + 25], start)[:, None, :]
+        q = start + s[None, :, None] * dq
+        u = inverse_dynamics(robot, q, ds[None, :, None] * dq, dds[None, :, None] * dq)
+        total += float(np.sum(np.einsum("n,kn->k", w, np.sum(u**2, axis=2))))
+    return float(np.sqrt(total / q_t.shape[0]))
 
 
 def _evaluate_batch(syn: SynergySet, batch: ReachBatch, options: SolveOptions = _EVALUATE, chunk: int = 512) -> Evaluation:
@@ -339,12 +425,21 @@ def map_errors(dev: Development, full: SynergySet) -> Development:
     return dataclasses.replace(dev, forward_error_map=fwd, full_error_map=ref)
 
 
+#: A held-out reach whose hand ends farther from its target than this fraction of the reach's length is a miss.
+MISS_FRACTION = 0.1
+
+
 @dataclass(frozen=True)
 class HeldOutReport:
     """Errors on forward-checked reaches to targets off the development grid.
 
     ``errors``: name -> (M,) array for ``err_interpolation``, ``err_projection``,
-    ``err_forward`` [rad, rad/s] and ``err_forward_ee`` [m, m/s].
+    ``err_forward`` [rad, rad/s], ``err_forward_ee`` [m, m/s], ``hand_error`` [m]
+    and ``hand_speed`` [m/s]. ``requested``: how many reaches were asked for;
+    ``dropped``: why the others were dropped (reason -> count);
+    ``within_limits`` (M,): whether each plan and simulated reach stays inside
+    the joint limits; ``reach_length`` (M,) [m]: from the start hand position to
+    each target.
     """
 
     n_targets: int
@@ -353,15 +448,37 @@ class HeldOutReport:
     errors: dict[str, NDArray[np.float64]]
     mode: str = "posture"
     hand_targets: NDArray[np.float64] | None = None
+    requested: int = 0
+    dropped: dict[str, int] = field(default_factory=dict)
+    within_limits: NDArray[np.bool_] | None = None
+    reach_length: NDArray[np.float64] | None = None
+
+    @property
+    def missed(self) -> NDArray[np.bool_]:
+        """(M,) True where the hand ends farther than :data:`MISS_FRACTION` of the reach from its target."""
+        if "hand_error" not in self.errors or self.reach_length is None:
+            return np.zeros(self.n_targets, dtype=bool)
+        return ~(self.errors["hand_error"] <= MISS_FRACTION * self.reach_length)
+
+    @property
+    def outside(self) -> NDArray[np.bool_]:
+        """(M,) True where the plan or the simulated reach leaves the joint limits."""
+        if self.within_limits is None:
+            return np.zeros(self.n_targets, dtype=bool)
+        return ~self.within_limits
 
     def record(self) -> dict[str, Any]:
-        """JSON-friendly means and maxima (the set's ``info["held_out"]``)."""
+        """JSON-friendly means and maxima (the set's ``info["held_out"]``), with the counts."""
         return {
             "n_targets": self.n_targets,
             "seed": self.seed,
             "mode": self.mode,
             **{f"{k}_mean": float(np.mean(v)) for k, v in self.errors.items()},
             **{f"{k}_max": float(np.max(v)) for k, v in self.errors.items()},
+            "requested": self.requested,
+            "dropped": dict(self.dropped),
+            "n_missed": int(np.count_nonzero(self.missed)),
+            "n_outside_limits": int(np.count_nonzero(self.outside)),
         }
 
 
@@ -371,22 +488,59 @@ def held_out_report(syn: SynergySet, seed: int, n: int = 25) -> HeldOutReport:
     Targets come from the Halton sample with seed ``seed + 1000`` (margin 5%),
     posed as the set was developed (its ``info["development"]["mode"]``, else
     ``"posture"``): joint postures, resolved by IK on redundant arms as in
-    :func:`workspace_grid`, or hand targets solved in hand space. A two-joint
-    arm's development grid is regular, so its Halton postures are off it
-    already and are used directly.
+    :func:`workspace_grid` (targets whose IK fails are dropped and counted), or
+    hand targets solved in hand space. A two-joint arm's development grid is
+    regular, so its Halton postures are off it already and are used directly.
     """
     mode = syn.info.get("development", {}).get("mode", "posture")
     if syn.robot.nv == 2:
         q = sample_workspace(syn.robot, n, seed=seed + 1000, margin=0.05)
-        g = WorkspaceGrid(q, ee_positions(syn.robot, q), None)
+        g = WorkspaceGrid(q, ee_positions(syn.robot, q), None, n)
     else:
         g = workspace_grid(syn.robot, n, seed=seed + 1000, margin=0.05, mode=mode)
+    length = np.linalg.norm(g.p - ee_positions(syn.robot, syn.q0), axis=1)
     if mode == "hand":
         opts = SolveOptions(verify=True, best_fit=True)
         e = syn.evaluate(tasks=[HandReach(p, mode="hand") for p in g.p], options=opts)
-        return HeldOutReport(g.size, seed + 1000, g.q, e.as_dict(), mode, g.p)
-    e = syn.evaluate(g.q, verify=True)
-    return HeldOutReport(g.size, seed + 1000, g.q, e.as_dict(), mode, g.p)
+    else:
+        e = syn.evaluate(g.q, verify=True)
+    return HeldOutReport(g.size, seed + 1000, g.q, e.as_dict(), mode, g.p, g.requested or n, dict(g.dropped),
+                         e.within_limits, length)
+
+
+def assess_held_out(report: HeldOutReport, *, signals: str | None = None, target_error: float | None = None) -> list[str]:
+    """Warnings, one line each, when the held-out reaches show the set is not good enough, saying what to try.
+
+    A reach misses when the hand ends farther than a tenth of the reach's
+    length from its target; a reach leaves the limits when its plan or its
+    simulation does. ``signals`` (the exploration kind) and ``target_error``
+    tailor the advice.
+    """
+    out = []
+    M = report.n_targets
+    tips = ["another start posture (--q0)"]
+    if signals is not None and signals != "minimum-jerk":
+        tips.append("minimum-jerk exploration (--signals minimum-jerk)")
+    tips.append("a tighter development target" + (f" than {target_error:g}" if target_error else "") + " (--target-error)")
+    tips.append("solving with refinement (solve/replay --refine)")
+    advice = "try " + ", ".join(tips[:-1]) + " or " + tips[-1]
+    missed = report.missed
+    if missed.any():
+        err = report.errors["hand_error"]
+        assert report.reach_length is not None
+        worst = int(np.argmax(np.where(missed, err / np.maximum(report.reach_length, 1e-12), -np.inf)))
+        out.append(
+            f"{int(missed.sum())} of {M} held-out reaches miss their target by more than a tenth of the reach "
+            f"(worst: the hand ends {err[worst]:.3g} m from the target of a {report.reach_length[worst]:.3g} m reach; "
+            f"mean miss {float(np.mean(err)):.3g} m): this set does not solve reaches on this arm yet; {advice}"
+        )
+    outside = report.outside
+    if outside.any():
+        out.append(
+            f"{int(outside.sum())} of {M} held-out reaches leave the joint limits (in the plan or in simulation): "
+            f"the synergies drive the arm where it cannot go; {advice}"
+        )
+    return out
 
 
 # --------------------------------------------------------------------- pipeline
@@ -407,13 +561,15 @@ class Exploration:
 class DevelopmentSettings:
     """How to develop: stop below ``target_error`` [N·m·s^½] mean err_P over a grid of
     ``grid_size`` targets, or at ``max_synergies``; ``mode``: how proto-tasks are
-    posed (see :func:`develop`)."""
+    posed (see :func:`develop`); ``relative``: ``target_error`` is a fraction of
+    the arm's torque scale (:func:`torque_scale`) instead of N·m·s^½."""
 
     target_error: float = 1e-3
     max_synergies: int = 12
     grid_size: int = 900
     n_initial: int = 2
     mode: str = "auto"
+    relative: bool = False
 
 
 @dataclass(frozen=True)
@@ -423,7 +579,10 @@ class Synthesis:
     ``signals`` and ``full`` (the exploration set Φ0, Θ0); ``development``;
     ``held_out`` (``None`` when skipped); ``synergies``: the final set, whose
     ``info`` holds the exploration, development and held-out records;
-    ``seconds``: wall time per stage.
+    ``seconds``: wall time per stage; ``warnings``: what the held-out reaches say
+    is wrong with the set, one line each with what to try (also issued as
+    :class:`~synergy_pin.exceptions.SynergyPinWarning`, and kept in the set's
+    ``info["warnings"]``).
     """
 
     robot: Robot
@@ -433,6 +592,28 @@ class Synthesis:
     held_out: HeldOutReport | None
     synergies: SynergySet
     seconds: dict[str, float]
+    warnings: tuple[str, ...] = ()
+
+    def counts(self) -> list[str]:
+        """One line per stage that dropped something: exploration candidates, grid targets, held-out reaches."""
+        from .signals import describe_dropped
+
+        out = []
+        sig = self.signals.params
+        if sig.get("dropped"):
+            out.append(f"exploration: {self.signals.n_signals} {self.signals.kind} paths from {sig.get('candidates')} "
+                       f"candidate targets; {describe_dropped(sig['dropped'])}"
+                       + (f", {sig['unused']} good ones not needed" if sig.get("unused") else ""))
+        if sig.get("redrawn"):
+            out.append(f"exploration: {sig['redrawn']} random signals redrawn because their response left the joint limits")
+        g = self.development.grid
+        if g.dropped or (g.requested and g.requested != g.size):
+            out.append(f"development grid: {g.describe()}")
+        h = self.held_out
+        if h is not None and h.dropped:
+            lost = ", ".join(f"{v} {k}" for k, v in h.dropped.items() if v)
+            out.append(f"held-out reaches: {h.n_targets} of {h.requested} asked for; {sum(h.dropped.values())} dropped ({lost})")
+        return out
 
 
 def explore(robot: Robot, exploration: Exploration = Exploration(), *, seed: int = 0) -> tuple[Signals, SynergySet]:
@@ -475,20 +656,32 @@ def synthesize(
     if on_stage:
         on_stage("develop")
     t1 = time.perf_counter()
+    how = development_mode(full.robot, development.mode)
+    grid = workspace_grid(full.robot, development.grid_size, seed=seed, mode=how)
+    scale = torque_scale(full.robot, grid.q, full.duration, full.n_steps, q0=full.q0)
     dev = develop(
         full, target_error=development.target_error, max_synergies=development.max_synergies,
-        grid_size=development.grid_size, seed=seed, n_initial=development.n_initial, mode=development.mode,
-        on_step=on_step,
+        grid=grid, seed=seed, n_initial=development.n_initial, mode=development.mode,
+        on_step=on_step, relative=development.relative, scale=scale,
     )
+    if dev.torque_scale is None:  # an absolute target: record the scale all the same
+        dev = dataclasses.replace(dev, torque_scale=scale)
+        dev = dataclasses.replace(dev, synergies=dev.synergies.with_info(development=dev.record()))
     times["develop"] = time.perf_counter() - t1
     report = None
     final = dev.synergies
+    notes: list[str] = []
     if held_out:
         if on_stage:
             on_stage("held-out")
         t2 = time.perf_counter()
         report = held_out_report(final, seed, held_out)
         final = final.with_info(held_out=report.record())
+        notes = assess_held_out(report, signals=sig.kind, target_error=development.target_error)
         times["held_out"] = time.perf_counter() - t2
+    if notes:
+        final = final.with_info(warnings=notes)
+        for text in notes:
+            warnings.warn(text, SynergyPinWarning, stacklevel=2)
     times["total"] = time.perf_counter() - t0
-    return Synthesis(robot, sig, full, dev, report, final, times)
+    return Synthesis(robot, sig, full, dev, report, final, times, tuple(notes))

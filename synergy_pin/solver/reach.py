@@ -379,11 +379,12 @@ class ReachSolver:
         return self._evaluate(batch, options, chunk)
 
     def _evaluate(self, batch: ReachBatch, options: SolveOptions, chunk: int) -> Evaluation:
-        parts: dict[str, list[NDArray[np.float64]]] = {"i": [], "p": [], "f": [], "e": [], "h": [], "s": []}
+        parts: dict[str, list[NDArray[np.float64]]] = {"i": [], "p": [], "f": [], "e": [], "h": [], "s": [], "w": []}
         for s in range(0, batch.size, chunk):
             res = self.run(batch.take(slice(s, s + chunk)), options)
             parts["i"].append(res.interpolation.err_interpolation)
             parts["p"].append(res.projection.err_projection)
+            parts["w"].append(res.within_limits)
             if res.forward is not None:
                 parts["f"].append(res.forward.err_forward)
                 parts["e"].append(res.forward.err_forward_ee)
@@ -391,4 +392,4 @@ class ReachSolver:
                 parts["s"].append(res.forward.hand_speed)
         cat = {k: np.concatenate(v) if v else None for k, v in parts.items()}
         assert cat["i"] is not None and cat["p"] is not None
-        return Evaluation(cat["i"], cat["p"], cat["f"], cat["e"], cat["h"], cat["s"])
+        return Evaluation(cat["i"], cat["p"], cat["f"], cat["e"], cat["h"], cat["s"], cat["w"])

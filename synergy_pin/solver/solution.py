@@ -141,7 +141,11 @@ class Solution:
 
 @dataclass(frozen=True, eq=False)
 class Evaluation:
-    """Errors only, for many reaches: each (M,); the forward errors ``None`` unless verified."""
+    """Errors only, for many reaches: each (M,); the forward errors ``None`` unless verified.
+
+    ``within_limits`` (M,): whether each plan, and each simulated reach when
+    verified, stays inside the joint limits (``None`` when not recorded).
+    """
 
     err_interpolation: NDArray[np.float64]
     err_projection: NDArray[np.float64]
@@ -149,6 +153,7 @@ class Evaluation:
     err_forward_ee: NDArray[np.float64] | None = None
     hand_error: NDArray[np.float64] | None = None
     hand_speed: NDArray[np.float64] | None = None
+    within_limits: NDArray[np.bool_] | None = None
 
     def as_dict(self) -> dict[str, NDArray[np.float64]]:
         """The errors that were computed, keyed by name."""
