@@ -17,7 +17,7 @@ from typing import Any, Callable, Iterator, Sequence
 
 
 from . import __version__, progress
-from .exceptions import InvalidInputError, SynergyPinError
+from .exceptions import InvalidInputError, SynergyPinError, SynergyPinWarning
 
 Handler = Callable[[argparse.Namespace], int]
 
@@ -51,19 +51,34 @@ def _add_common(p: argparse.ArgumentParser, seed: bool = True) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bars or status lines")
 
 
-def _add_robot(p: argparse.ArgumentParser, default: str | None = "planar_arm_2dof") -> None:
+def _add_robot(p: argparse.ArgumentParser, default: str | None = "planar_arm_2dof", positional: bool = False) -> None:
+    if not positional:
+        p.add_argument(
+            "--robot",
+            default=default,
+            metavar="URDF|NAME",
+            help="a URDF file, a bundled model (planar_arm_2dof, planar_arm_3dof) or an example-robot-data "
+            "arm (ur5, panda, kinova, z1, ...)" + (f"; default: {default}" if default else ""),
+        )
+    p.add_argument("--end-effector", metavar="FRAME",
+                   help="frame to reach with (default: the model card's, else the last frame of the main chain, "
+                   "never a gripper finger)")
     p.add_argument(
-        "--robot",
-        default=default,
-        metavar="URDF|NAME",
-        help="a URDF file, a bundled model (planar_arm_2dof, planar_arm_3dof) or an example-robot-data "
-        "arm (ur5, panda, kinova, z1, ...)" + (f"; default: {default}" if default else ""),
+        "--lock", nargs="*", metavar="JOINT", default=None,
+        help="joints to freeze at their start value (e.g. gripper fingers); default: the model card's list, else "
+        "the gripper joints synergy-pin recognises; '--lock' alone locks nothing",
     )
-    p.add_argument("--end-effector", metavar="FRAME", help="frame to reach with (default: the model's hand/tool frame)")
     p.add_argument(
-        "--lock", nargs="+", metavar="JOINT", default=None,
-        help="joints to freeze at their start value (e.g. gripper fingers); default: the model's own list",
+        "--q0", nargs="+", type=_float, metavar="V",
+        help="start posture, one value per joint left after locking [rad | m] (or one per joint of the whole "
+        "model); default: the model card's q0, else the model's own posture. 'synergy-pin inspect' lists the joints",
     )
+    p.add_argument("--card", metavar="FILE.json",
+                   help="a model card (keys description, end_effector, q0, lock, workspace_span) to use instead of "
+                   "the side-car <urdf>.json or the shipped card")
+    p.add_argument("--strict", action="store_true",
+                   help="refuse a model whose checks fail (non-positive mass, impossible inertia, ignored friction) "
+                   "instead of warning")
     p.add_argument(
         "--span", type=float, metavar="RAD",
         help="work within q0 ± RAD on every joint (exploration, development grid, held-out reaches); "
@@ -108,7 +123,12 @@ def _solve_options(args: argparse.Namespace) -> Any:
 def _load_robot(args: argparse.Namespace) -> Any:
     from .robot import Robot
 
-    return Robot.load(args.robot, end_effector=args.end_effector, locked_joints=args.lock, workspace_span=args.span)
+    robot = Robot.load(args.robot, end_effector=args.end_effector, locked_joints=args.lock, q0=args.q0,
+                       workspace_span=args.span, card=args.card, strict=args.strict)
+    if robot.auto_locked:
+        progress.status("locked the gripper joints " + ", ".join(f"{n} ({why})" for n, why in robot.auto_locked)
+                        + "; --lock JOINT ... chooses others, --lock alone locks nothing")
+    return robot
 
 
 # ------------------------------------------------------------------- commands
@@ -128,7 +148,7 @@ def _cmd_synthesize(args: argparse.Namespace) -> int:
     progress.status(f"robot {robot.source}: {robot.nv} joints, end effector '{robot.end_effector}'")
     kind, path = (args.signals, None) if args.signals in kinds() else ("file", args.signals)
     exploration = Exploration(kind, args.n_explore, args.duration, args.steps, path)
-    development = DevelopmentSettings(args.target_error, args.max_synergies, args.grid)
+    development = DevelopmentSettings(args.target_error, args.max_synergies, args.grid, relative=args.relative)
     bar = progress.bar(args.max_synergies, "synthesizing synergies")
 
     def on_stage(stage: str) -> None:
@@ -147,11 +167,18 @@ def _cmd_synthesize(args: argparse.Namespace) -> int:
     save(result.synergies, out)
     dev, sig = result.development, result.signals
     s = dev.summary()
+    target = (f"{args.target_error:g} of the torque scale" if args.relative else f"{args.target_error:g}")
     print(
         f"{s['n_synergies']} synergies from {sig.n_signals} {sig.kind} signals: mean projection error "
         f"{s['mean_err_projection']:.2e} (max {s['max_err_projection']:.2e}) over {s['grid_size']} workspace targets"
-        + ("" if dev.converged else f" — target {args.target_error:g} not reached within {args.max_synergies} synergies")
+        + ("" if dev.converged else f" — target {target} not reached within {args.max_synergies} synergies")
     )
+    if dev.torque_scale:
+        print(f"torque scale {dev.torque_scale:.3g} N·m·s^½ (RMS torque norm of minimum-jerk reaches to the grid): "
+              f"mean err_P is {s['mean_err_projection'] / dev.torque_scale:.2e} of it"
+              + (f"; target {args.target_error:g} × scale = {dev.target_error:.3g}" if args.relative else ""))
+    for line in result.counts():
+        print(line)
     assert result.held_out is not None
     held = result.held_out.record()
     print(f"held-out reaches ({held['n_targets']}, {held['mode']} targets): " + _held_out_text(held))
@@ -166,7 +193,12 @@ def _held_out_text(h: dict[str, Any]) -> str:
                 f"moving at {h['hand_speed_mean']:.2e} m/s (max {h['hand_speed_max']:.2e} m/s)")
     else:  # sets written before the two were recorded apart
         text = f"err_forward_ee mean {h['err_forward_ee_mean']:.2e} [m, m/s], max {h['err_forward_ee_max']:.2e}"
-    return text + f"; err_projection mean {h['err_projection_mean']:.2e} N·m·s^½"
+    text += f"; err_projection mean {h['err_projection_mean']:.2e} N·m·s^½"
+    if h.get("n_missed"):
+        text += f"; {h['n_missed']} of {h['n_targets']} miss by more than a tenth of the reach"
+    if h.get("n_outside_limits"):
+        text += f"; {h['n_outside_limits']} leave the joint limits"
+    return text
 
 
 def _targets(args: argparse.Namespace) -> tuple[list[list[float]], list[list[float]]]:
@@ -328,6 +360,80 @@ def _cmd_adapt(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_inspect(args: argparse.Namespace) -> int:
+    from .robot import Robot
+    from .robot.inspection import inspect
+
+    with warnings.catch_warnings():  # the report lists every finding; do not print them twice
+        warnings.simplefilter("ignore", SynergyPinWarning)
+        robot = Robot.load(args.robot, end_effector=args.end_effector, locked_joints=args.lock, q0=args.q0,
+                           workspace_span=args.span, card=args.card, strict=args.strict)
+    ins = inspect(robot)
+    if args.json:
+        print(json.dumps(ins.to_dict(), indent=2))
+        return 0
+    _print_inspection(ins)
+    return 0
+
+
+def _print_inspection(ins: Any) -> None:
+    """The inspection record as text: one section per topic."""
+    axes = "".join("xyz"[i] for i in ins.task_axes)
+    moving = [j for j in ins.joints if j.locked is None]
+    print(f"robot {ins.source}" + (f" ({ins.urdf_path})" if ins.urdf_path and ins.urdf_path != ins.source else "")
+          + f": {len(moving)} joints move, {len(ins.joints) - len(moving)} locked; hand moves along {axes}; "
+          f"total mass {ins.total_mass:.3g} kg" + (f"; model card {ins.card}" if ins.card else ""))
+    num = lambda v, w=9: f"{'—' if v is None else f'{v:.4g}':>{w}}"  # noqa: E731
+    print("joints [rad | m, N·m | N, N·m·s/rad | N·s/m]:")
+    width = max([len(j.name) for j in ins.joints] + [5]) + 2
+    print(f"  {'name':<{width}}{'type':<11}{'lower':>9}{'upper':>9}{'effort':>9}{'damping':>9}{'friction':>9}{'q0':>9}  notes")
+    for j in ins.joints:
+        notes = [f"locked ({j.locked})" if j.locked else "", f"gripper? {j.gripper}" if j.gripper and not j.locked else "",
+                 f"mimics {j.mimic}" if j.mimic and not j.locked else ""]
+        print(f"  {j.name:<{width}}{j.type:<11}{num(j.lower)}{num(j.upper)}{num(j.effort)}{num(j.damping)}"
+              f"{num(j.friction)}{num(j.q0)}  " + "; ".join(n for n in notes if n))
+    grip = ", ".join(f"{n} ({why})" for n, why in ins.gripper) or "none recognised"
+    print(f"gripper joints: {grip}")
+    ee = f"end effector: '{ins.end_effector}'" + (
+        "" if ins.end_effector == ins.suggested_end_effector else f" (suggested: '{ins.suggested_end_effector}')")
+    print(ee + "; frames by joint (* suggested end effector, g gripper part):")
+    by_joint: dict[str, list[str]] = {}
+    for f in ins.frames:
+        by_joint.setdefault(f.joint, []).append(f.name + ("*" if f.suggested else "") + (" g" if f.gripper_part else ""))
+    for joint, names in by_joint.items():
+        print(f"  {joint}: {', '.join(names)}")
+    print("links: mass [kg]; principal moments about the centre of mass [kg·m²]")
+    for link in ins.links:
+        if not link.declared:
+            continue
+        flag = "  <- " + "; ".join(link.issues) if link.issues else ""
+        print(f"  {link.name:<{width}}{link.mass:>9.4g}   {link.moments[0]:.3g}, {link.moments[1]:.3g}, {link.moments[2]:.3g}"
+              + ("" if link.issues else "  ok") + flag)
+    st = ins.start
+    origin = {"argument": "given", "card": "from the model card", "model": "the model's own posture"}.get(ins.q0_origin, ins.q0_origin)
+    print(f"start posture q0 ({origin}): " + " ".join(f"{v:.4g}" for v in ins.q0))
+    print(f"  hand Jacobian on {axes} at q0: singular values " + ", ".join(f"{v:.3g}" for v in st.singular_values)
+          + f", conditioning {st.conditioning:.3g}" + (" — SINGULAR, choose another q0" if st.singular else " (ok)")
+          + (f"; near a limit: {', '.join(n for n, _, _ in st.near_limits)}" if st.near_limits else ""))
+    span = "the joint limits" if ins.workspace_span is None else f"q0 ± {ins.workspace_span:g} within the limits"
+    print(f"workspace box ({span}):")
+    print("  joints: " + ", ".join(f"[{lo:.3g}, {hi:.3g}]" for lo, hi in zip(ins.workspace_lower, ins.workspace_upper)))
+    print("  hand sweeps: " + ", ".join(f"{'xyz'[i]} [{ins.hand_min[i]:.3g}, {ins.hand_max[i]:.3g}]" for i in range(3)) + " m")
+    d = ins.damping
+    if d.rate_q0 > 0:
+        print(f"damping: fastest decay rate {d.rate_q0:.4g} 1/s at q0, {d.rate_box:.4g} 1/s over the joint box; explicit RK4 "
+              f"needs N >= {d.rk4_min_steps} steps for T = 1 s (simulate keeps RK4 from N = {d.rk4_auto_steps}); at N = 1000, "
+              f"T = 1 s simulate uses {'explicit RK4' if d.method == 'rk4' else 'the exponential integrator'}")
+    else:
+        print("damping: none; simulate uses explicit RK4 on any grid")
+    if ins.findings:
+        print(f"findings ({len(ins.findings)}):")
+        for text in ins.findings:
+            print(f"  - {text}")
+    else:
+        print("findings: none; the model passes every check")
+
+
 def _cmd_info(args: argparse.Namespace) -> int:
     from .storage import read_metadata
 
@@ -345,10 +451,14 @@ def _cmd_info(args: argparse.Namespace) -> int:
     if "development" in info:
         d = info["development"]
         posed = {"hand": ", hand-space proto-tasks", "posture": ", posture proto-tasks"}.get(d.get("mode", ""), "")
+        rel = (f" = {d['target_error_relative']:g} of the torque scale {d['torque_scale']:.3g}"
+               if "target_error_relative" in d else "")
         print(f"development: mean err_P {d['mean_err_projection']:.2e} over {d['grid_size']} targets "
-              f"(target {d['target_error']:g}{posed})")
+              f"(target {d['target_error']:g}{rel}{posed})")
     if "held_out" in info:
         print("held-out: " + _held_out_text(info["held_out"]))
+    for text in info.get("warnings", []):
+        print(f"warning at synthesis: {text}")
     return 0
 
 
@@ -375,6 +485,10 @@ def build_parser() -> argparse.ArgumentParser:
     syn.add_argument("--steps", type=int, default=1000, metavar="N", help="time steps per reach (default: 1000)")
     syn.add_argument("--target-error", type=_float, default=1e-3, metavar="E",
                      help="stop when the mean projection error over the workspace grid is below E [N·m·s^½] (default: 1e-3)")
+    syn.add_argument("--relative", action="store_true",
+                     help="read --target-error as a fraction of the arm's torque scale (the RMS, over the grid, of "
+                     "the L2 norm of the torque of a minimum-jerk reach), so one number means the same on light "
+                     "and heavy arms")
     syn.add_argument("--max-synergies", type=int, default=12, metavar="M", help="stop at M synergies at the latest (default: 12)")
     syn.add_argument("--grid", type=int, default=900, metavar="G", help="number of workspace targets the error is measured on (default: 900)")
     syn.add_argument("--out", required=True, metavar="FILE.npz", help="where to write the synergy set")
@@ -440,6 +554,19 @@ def build_parser() -> argparse.ArgumentParser:
     ad.add_argument("--out", required=True, metavar="FILE.npz", help="where to write the adapted set")
     _add_common(ad, seed=False)
     ad.set_defaults(handler=_cmd_adapt)
+
+    ins = sub.add_parser(
+        "inspect",
+        help="look at a URDF or named arm before synthesizing: joints, frames, gripper, masses, q0, workspace, damping",
+        description="Load an arm as 'synthesize' would (same --lock, --q0, --card, --end-effector) and report its "
+        "joints (types, limits, effort, damping, friction), its frames with the suggested end effector, the joints "
+        "that look like a gripper, each link's mass and inertia checks, the hand Jacobian's conditioning at q0, "
+        "the workspace box and the step count that joint damping asks of explicit RK4.",
+    )
+    ins.add_argument("robot", metavar="URDF|NAME", help="a URDF file, a bundled model or an example-robot-data arm")
+    _add_robot(ins, default=None, positional=True)
+    ins.add_argument("--json", action="store_true", help="print the report as JSON")
+    ins.set_defaults(handler=_cmd_inspect)
 
     inf = sub.add_parser("info", help="describe a saved synergy set", description="Print a saved set's metadata.")
     inf.add_argument("synergies", metavar="FILE.npz")

@@ -42,6 +42,7 @@ __all__ = [
     "start_check",
     "hand_singular_values",
     "principal_moments",
+    "posture_name",
     "SINGULAR_BELOW",
     "LIMIT_MARGIN",
     "TRIANGLE_RTOL",
@@ -161,6 +162,12 @@ def mass_matrix_issue(model: pin.Model, q_pin: NDArray[np.float64], names: list[
         f"arm cannot be simulated: {why}",
         (float(lam[0]),),
     )
+
+
+def posture_name(origin: str) -> str:
+    """How messages name a start posture that came from ``origin`` (see ``Robot.q0_origin``)."""
+    return {"argument": "q0 (given)", "card": "q0 (from the model card)",
+            "model": "q0 (the model's own posture)"}.get(origin, "q0")
 
 
 def hand_singular_values(

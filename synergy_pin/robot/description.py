@@ -24,7 +24,7 @@ from ..limits import LIMIT_TOLERANCE, JointLimits, TorqueLimits
 from ..validation import as_float_array, count
 from . import loading
 from .cards import ModelCard, load_card
-from .checks import ModelIssue, StartCheck, mass_matrix_issue, model_issues, start_check
+from .checks import ModelIssue, StartCheck, mass_matrix_issue, model_issues, posture_name, start_check
 from .gripper import gripper_joints, gripper_links
 from .urdf import read_facts
 from .chart import JointChart
@@ -67,6 +67,8 @@ class Robot:
     - ``card``: the model card used (``None`` when there was none);
     - ``auto_locked``: ``(joint, reason)`` for the gripper joints locked because
       they were recognised (no lock list was given, see :mod:`.gripper`);
+    - ``gripper``: ``(joint, reason)`` for every joint recognised as a gripper's,
+      locked or not;
     - ``issues``: what the model checks found (:class:`~synergy_pin.robot.checks.ModelIssue`);
     - ``q0_origin``: where ``q0`` came from: ``"argument"``, ``"card"``, ``"model"``
       (the model's reference posture) or ``"mixed"``.
@@ -95,6 +97,7 @@ class Robot:
     package_dirs: tuple[str, ...] = ()
     card: ModelCard | None = None
     auto_locked: tuple[tuple[str, str], ...] = ()
+    gripper: tuple[tuple[str, str], ...] = ()
     issues: tuple[ModelIssue, ...] = ()
     q0_origin: str = "model"
 
@@ -206,6 +209,7 @@ class Robot:
             package_dirs=built.package_dirs,
             card=the_card if (the_card.path is not None or card is not None) else None,
             auto_locked=auto,
+            gripper=tuple(grip.items()),
             issues=tuple(issues),
             q0_origin=posture.origin_of(lock),
         ).with_q0(start)
@@ -217,7 +221,7 @@ class Robot:
             raise ModelCheckError(f"strict mode: {issues[0].message}{more}", issues=tuple(issues))
         for issue in issues:
             warnings.warn(issue.message, SynergyPinWarning, stacklevel=2)
-        for text in robot.start_check().messages(_posture_name(robot.q0_origin)):
+        for text in robot.start_check().messages(posture_name(robot.q0_origin)):
             warnings.warn(text, SynergyPinWarning, stacklevel=2)
         return robot
 
@@ -342,12 +346,7 @@ class Robot:
             "fingerprint": self.fingerprint,
             "joint_names": self.joint_names,
             "workspace_span": self.workspace_span,
-            "auto_locked": [n for n, _ in self.auto_locked],
         }
-
-
-def _posture_name(origin: str) -> str:
-    return {"argument": "q0 (given)", "card": "q0 (from the model card)", "model": "q0 (the model's own posture)"}.get(origin, "q0")
 
 
 def _span(value: Any) -> float | None:
