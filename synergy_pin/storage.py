@@ -18,6 +18,7 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import os
+import warnings
 import zipfile
 from pathlib import Path
 from typing import Any, Sequence
@@ -25,7 +26,7 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from .exceptions import FingerprintMismatchError, RobotLoadError, SynergyFileError
+from .exceptions import FingerprintMismatchError, RobotLoadError, SynergyFileError, SynergyPinWarning
 from .fileio import atomic_path, check_writable, to_jsonable
 from .robot import Robot
 from .solver import Solution
@@ -189,13 +190,15 @@ def _validate(path: Path, arrays: dict[str, NDArray[np.float64]], meta: dict[str
 def _robot_from_meta(path: Path, meta: dict[str, Any]) -> Robot:
     rec = meta["robot"]
     try:
-        return Robot.load(
-            rec["source"],
-            end_effector=rec.get("end_effector"),
-            locked_joints=rec.get("locked_joints", []),
-            q0=meta["q0"],
-            workspace_span=rec.get("workspace_span"),
-        )
+        with warnings.catch_warnings():  # its load findings were shown when the set was made
+            warnings.simplefilter("ignore", SynergyPinWarning)
+            return Robot.load(
+                rec["source"],
+                end_effector=rec.get("end_effector"),
+                locked_joints=rec.get("locked_joints", []),
+                q0=meta["q0"],
+                workspace_span=rec.get("workspace_span"),
+            )
     except RobotLoadError as exc:
         raise SynergyFileError(
             f"'{path}' was made for robot '{rec['source']}', which cannot be loaded here ({exc}); "

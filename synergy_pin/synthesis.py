@@ -92,8 +92,7 @@ class WorkspaceGrid:
             text += f" (a regular {self.shape[0]} × {self.shape[1]} grid for the {self.requested} asked for)"
         lost = {k: v for k, v in self.dropped.items() if v}
         if lost:
-            text += (f" of {self.requested} asked for: {sum(lost.values())} dropped ("
-                     + ", ".join(f"{v} {k}" for k, v in lost.items()) + ")")
+            text += f" of {self.requested} asked for: " + "; ".join(f"{v} dropped because {k}" for k, v in lost.items())
         return text
 
 
@@ -611,8 +610,8 @@ class Synthesis:
             out.append(f"development grid: {g.describe()}")
         h = self.held_out
         if h is not None and h.dropped:
-            lost = ", ".join(f"{v} {k}" for k, v in h.dropped.items() if v)
-            out.append(f"held-out reaches: {h.n_targets} of {h.requested} asked for; {sum(h.dropped.values())} dropped ({lost})")
+            lost = "; ".join(f"{v} dropped because {k}" for k, v in h.dropped.items() if v)
+            out.append(f"held-out reaches: {h.n_targets} of {h.requested} asked for: {lost}")
         return out
 
 

@@ -118,7 +118,8 @@ def test_solve_bad_files(synthesized: Path, tmp_path: Path) -> None:
     heavy = tmp_path / "heavy.urdf"
     heavy.write_text(Path(URDF).read_text().replace('<mass value="1.4"/>', '<mass value="2.0"/>'))
     assert_one_line_error(
-        run("solve", "--synergies", str(synthesized), "--robot", str(heavy), "--end-effector", "hand", "--target", "0", "0.5"),
+        run("solve", "--synergies", str(synthesized), "--robot", str(heavy), "--end-effector", "hand",
+            "--q0", "0.785", "1.571", "--target", "0", "0.5"),  # its own zero posture is singular: a warning
         "dynamics fingerprint",
     )
     adapted = run("solve", "--synergies", str(synthesized), "--robot", str(heavy), "--end-effector", "hand",

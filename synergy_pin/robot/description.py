@@ -215,6 +215,12 @@ class Robot:
         ).with_q0(start)
         bad_m = mass_matrix_issue(model, robot.to_pinocchio(robot.q0), robot.joint_names, src.name)
         if bad_m is not None:
+            causes = [i for i in issues if i.kind in ("mass", "inertia")]
+            if causes:  # name the root cause, not its symptom
+                raise ModelCheckError(
+                    f"{causes[0].message}; with it the mass matrix at q0 is singular or indefinite, so the arm "
+                    "cannot be simulated", issues=(*causes, bad_m),
+                )
             raise ModelCheckError(bad_m.message, issues=(bad_m,))
         if issues and strict:
             more = f" (and {len(issues) - 1} more finding{'s' if len(issues) > 2 else ''}; 'synergy-pin inspect' lists them)" if len(issues) > 1 else ""

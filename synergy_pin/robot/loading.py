@@ -84,10 +84,17 @@ class RobotSource:
     urdf_path: str | None
 
     def card(self) -> ModelCard | None:
-        """The model card of this source: the side-car ``<urdf>.json``, or the shipped card."""
+        """The model card of this source: the side-car ``<urdf>.json``, or the shipped card.
+
+        A bundled URDF named by its path gets its shipped card too (when it has no side-car).
+        """
         if self.kind == "file":
             assert self.urdf_path is not None
-            return read_card(Path(self.urdf_path).with_suffix(".json"))
+            urdf = Path(self.urdf_path)
+            side = read_card(urdf.with_suffix(".json"))
+            if side is None and urdf.parent == MODELS_DIR.resolve():
+                return read_card(CARDS_DIR / f"{urdf.stem}.json")
+            return side
         return read_card(CARDS_DIR / f"{self.name}.json")
 
 
