@@ -174,7 +174,8 @@ def hand_singular_values(
     model: pin.Model, frame_id: int, q_pin: NDArray[np.float64], axes: tuple[int, ...]
 ) -> NDArray[np.float64]:
     """Singular values, descending, of the hand's translational Jacobian on the task ``axes`` [m/rad | m/m]."""
-    J = pin.computeFrameJacobian(model, model.createData(), q_pin, frame_id, _LWA)[list(axes), :]
+    J = np.asarray(pin.computeFrameJacobian(model, model.createData(), q_pin, frame_id, _LWA)).reshape(6, model.nv)
+    J = J[list(axes), :]  # (a one-joint model's 6 x 1 Jacobian comes back as a vector)
     return np.linalg.svd(J, compute_uv=False)
 
 

@@ -139,7 +139,9 @@ def build_model(source: RobotSource) -> BuiltModel:
     assert source.urdf_path is not None
     urdf = Path(source.urdf_path)
     if source.kind == "file":
-        dirs = (str(urdf.parent), str(urdf.parent.parent))
+        # package://<pkg>/... resolves against the folder holding <pkg>: for the usual
+        # <pkg>/urdf/arm.urdf layout that is two levels up, for example-robot-data's four.
+        dirs = tuple(str(p) for p in list(urdf.parents)[:6])
     else:
         dirs = (str(MODELS_DIR),)
     model, visual = _build_from_urdf(str(urdf), list(dirs))
