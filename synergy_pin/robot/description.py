@@ -169,9 +169,7 @@ class Robot:
         card_lock = list(the_card.lock) if the_card.lock is not None else list(grip)
         lock = card_lock if locked_joints is None else list(locked_joints)
         auto = tuple((n, grip[n]) for n in lock if n in grip) if locked_joints is None and the_card.lock is None else ()
-        for n in lock:  # the same message as lock_joints, before the posture names the joints
-            if not built.model.existJointName(n):
-                loading.lock_joints(built, [n], src.name)
+        loading.joint_ids(built.model, lock, src.name)  # unknown names fail here, before the posture names joints
         posture = loading.start_posture(built, src.name, card=the_card, card_lock=card_lock, lock=lock, q0=q0)
         if lock:
             built = loading.lock_joints(built, lock, src.name, posture.q_pin(built.model, built.q_ref))

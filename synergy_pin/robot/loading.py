@@ -221,10 +221,8 @@ def check_joint_types(model: pin.Model, src: str) -> None:
             )
 
 
-def lock_joints(built: BuiltModel, names: Sequence[str], src: str, q_lock: NDArray[np.float64] | None = None) -> BuiltModel:
-    """Freeze ``names`` with ``pin.buildReducedModel`` at ``q_lock`` (nq,), default the reference posture."""
-    model, visual = built.model, built.visual
-    q_ref = built.q_ref if q_lock is None else q_lock
+def joint_ids(model: pin.Model, names: Sequence[str], src: str) -> list[int]:
+    """Pinocchio joint ids of the joints to lock; a one-line error names an unknown one and lists the joints."""
     ids = []
     for n in names:
         if not model.existJointName(n):
@@ -233,6 +231,14 @@ def lock_joints(built: BuiltModel, names: Sequence[str], src: str, q_lock: NDArr
                 f"cannot lock joint '{n}': '{src}' has no such joint; joints are: {', '.join(movable)}"
             )
         ids.append(model.getJointId(n))
+    return ids
+
+
+def lock_joints(built: BuiltModel, names: Sequence[str], src: str, q_lock: NDArray[np.float64] | None = None) -> BuiltModel:
+    """Freeze ``names`` with ``pin.buildReducedModel`` at ``q_lock`` (nq,), default the reference posture."""
+    model, visual = built.model, built.visual
+    q_ref = built.q_ref if q_lock is None else q_lock
+    ids = joint_ids(model, names, src)
     keep = [j for j in range(1, model.njoints) if j not in ids]
     parts = [q_ref[model.joints[j].idx_q : model.joints[j].idx_q + model.joints[j].nq] for j in keep]
     q_keep = np.concatenate(parts) if parts else np.zeros(0)
