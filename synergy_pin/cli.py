@@ -144,10 +144,17 @@ def _cmd_synthesize(args: argparse.Namespace) -> int:
     from .fileio import check_writable
     from .signals import kinds
     from .storage import save
-    from .synthesis import DevelopmentSettings, Exploration, synthesize
+    from .synthesis import DevelopmentSettings, Exploration, Method, method, synthesize_with
     from .validation import count, positive
 
     positive("--target-error", args.target_error)
+    base = method(args.method)
+    chosen = Method(
+        base.name if all(v is None for v in (args.tonic, args.projection, args.dev_mode)) and not args.optimize_proto_tasks
+        else f"{base.name}, modified",
+        mode=args.dev_mode or base.mode, tonic=args.tonic or base.tonic, projection=args.projection or base.projection,
+        optimize=base.optimize or args.optimize_proto_tasks,
+    )
     count("--max-synergies", args.max_synergies, 1)
     count("--n-explore", args.n_explore, 1)
     count("--grid", args.grid, 4)
@@ -156,7 +163,10 @@ def _cmd_synthesize(args: argparse.Namespace) -> int:
     progress.status(f"robot {robot.source}: {robot.nv} joints, end effector '{robot.end_effector}'")
     kind, path = (args.signals, None) if args.signals in kinds() else ("file", args.signals)
     exploration = Exploration(kind, args.n_explore, args.duration, args.steps, path)
-    development = DevelopmentSettings(args.target_error, args.max_synergies, args.grid, relative=args.relative)
+    development = DevelopmentSettings(args.target_error, args.max_synergies, args.grid, relative=args.relative,
+                                      objective=args.objective)
+    progress.status(f"method {chosen.name}: proto-tasks {chosen.mode}, tonic torque {chosen.tonic}, "
+                    f"projection {chosen.projection}{', optimised proto-tasks' if chosen.optimize else ''}")
     bar = progress.bar(args.max_synergies, "synthesizing synergies")
 
     def on_stage(stage: str) -> None:
@@ -169,7 +179,8 @@ def _cmd_synthesize(args: argparse.Namespace) -> int:
         bar.refresh()
 
     try:
-        result = synthesize(robot, exploration, development, seed=args.seed, on_stage=on_stage, on_step=on_step)
+        result = synthesize_with(robot, chosen, exploration, development, seed=args.seed, on_stage=on_stage,
+                                 on_step=on_step)
     finally:
         bar.close()
     save(result.synergies, out)
@@ -190,6 +201,11 @@ def _cmd_synthesize(args: argparse.Namespace) -> int:
     assert result.held_out is not None
     held = result.held_out.record()
     print(f"held-out reaches ({held['n_targets']}, {held['mode']} targets): " + _held_out_text(held))
+    m = result.synergies.info["method"]
+    posed = {"hand": "hand targets solved in hand space", "posture": "postures"}[result.development.mode]
+    print(f"method {m['name']}: proto-tasks posed as {posed}, tonic torque {m['tonic']}, "
+          f"{m['projection']} projection" + (", proto-tasks optimised" if m["optimize"] else "")
+          + ("" if m["name"] != "best" else " (the paper's method: --method paper)"))
     print(f"wrote {out}")
     return 0
 
@@ -547,6 +563,25 @@ def build_parser() -> argparse.ArgumentParser:
                      "and heavy arms")
     syn.add_argument("--max-synergies", type=int, default=12, metavar="M", help="stop at M synergies at the latest (default: 12)")
     syn.add_argument("--grid", type=int, default=900, metavar="G", help="number of workspace targets the error is measured on (default: 900)")
+    syn.add_argument("--method", choices=["best", "paper"], default="best",
+                     help="best (default): hand-space proto-tasks on redundant arms, gravity outside the synergies, "
+                     "a projection weighted by the inverse mass matrix (see the README's ablation); paper: the method "
+                     "of the paper (posture proto-tasks, all torque from the synergies, L2 projection)")
+    syn.add_argument("--tonic", choices=["none", "ramp", "gravity"],
+                     help="torque kept outside the synergies: none, a ramp between the holding torques at both ends, "
+                     "or gravity along the plan (default: the method's)")
+    syn.add_argument("--projection", choices=["l2", "inertia"],
+                     help="metric of the projection onto the synergies: l2 (the paper's) or inertia (M(q0)^-1, "
+                     "torque errors counted by the accelerations they cause); default: the method's")
+    syn.add_argument("--dev-mode", choices=["auto", "hand", "posture"],
+                     help="pose proto-tasks as hand targets solved in hand space, or as postures; auto: hand on "
+                     "redundant arms (default: the method's)")
+    syn.add_argument("--objective", choices=["projection", "relative", "landing"], default="projection",
+                     help="what development lowers and stops on: projection (err_P [N·m·s^½], default), relative "
+                     "(err_P over the ideal torque's norm) or landing (where the simulated hand ends [m])")
+    syn.add_argument("--optimize-proto-tasks", action="store_true",
+                     help="after the greedy placement, move the proto-tasks continuously to reach the target with "
+                     "fewer synergies (costs several developments)")
     syn.add_argument("--out", required=True, metavar="FILE.npz", help="where to write the synergy set")
     _add_common(syn)
     syn.set_defaults(handler=_cmd_synthesize)

@@ -52,6 +52,10 @@ __all__ = [
     "explore",
     "Exploration",
     "DevelopmentSettings",
+    "Method",
+    "METHODS",
+    "method",
+    "synthesize_with",
     "Synthesis",
     "Development",
     "DevelopmentStep",
@@ -739,6 +743,46 @@ class DevelopmentSettings:
     n_initial: int = 2
     mode: str = "auto"
     relative: bool = False
+    objective: str = "projection"
+    optimize: bool = False
+
+
+@dataclass(frozen=True)
+class Method:
+    """The levers of synthesis beyond the paper (see :data:`METHODS`).
+
+    ``mode``: how proto-tasks are posed (:func:`develop`); ``tonic``: the torque
+    kept outside the synergies (:mod:`synergy_pin.tonic`); ``projection``: the
+    projection's metric (:data:`synergy_pin.solver.reach.PROJECTIONS`);
+    ``optimize``: move the proto-tasks after the greedy placement.
+    """
+
+    name: str
+    mode: str = "auto"
+    tonic: str = "none"
+    projection: str = "l2"
+    optimize: bool = False
+
+    def record(self) -> dict[str, Any]:
+        return {"name": self.name, "mode": self.mode, "tonic": self.tonic, "projection": self.projection,
+                "optimize": self.optimize}
+
+
+#: Named methods. ``paper``: the method of the paper (posture proto-tasks, all torque from the synergies,
+#: L2 projection, greedy placement). ``best``: the combination the ablation (scripts/ablation.py, README
+#: "Fewer synergies") found to land held-out reaches best per synergy on every arm.
+METHODS: dict[str, Method] = {
+    "paper": Method("paper", mode="posture", tonic="none", projection="l2", optimize=False),
+    "best": Method("best", mode="auto", tonic="gravity", projection="inertia", optimize=False),
+}
+
+
+def method(name: str) -> Method:
+    """The named :class:`Method` (one of :data:`METHODS`)."""
+    try:
+        return METHODS[name]
+    except KeyError:
+        raise InvalidInputError(f"method {name!r} is unknown; choose one of {', '.join(METHODS)}") from None
 
 
 @dataclass(frozen=True)
@@ -786,7 +830,8 @@ class Synthesis:
 
 
 def explore(
-    robot: Robot, exploration: Exploration = Exploration(), *, seed: int = 0, tonic: str = "none"
+    robot: Robot, exploration: Exploration = Exploration(), *, seed: int = 0, tonic: str = "none",
+    projection: str = "l2",
 ) -> tuple[Signals, SynergySet]:
     """Exploration signals of the requested kind and the full set they give (with ``tonic``, see
     :mod:`synergy_pin.tonic`: its synergies are then the phasic part of the signals)."""
@@ -794,7 +839,7 @@ def explore(
         exploration.kind, robot, exploration.n_signals, duration=exploration.duration,
         n_steps=exploration.n_steps, seed=seed, path=exploration.path, **exploration.options,
     )
-    return sig, SynergySet.explore(robot, sig, tonic=tonic)
+    return sig, SynergySet.explore(robot, sig, tonic=tonic, projection=projection)
 
 
 def synthesize(
@@ -805,6 +850,7 @@ def synthesize(
     seed: int = 0,
     held_out: int = 25,
     tonic: str = "none",
+    projection: str = "l2",
     explored: tuple[Signals, SynergySet] | None = None,
     on_stage: Callable[[str], None] | None = None,
     on_step: Callable[[DevelopmentStep], None] | None = None,
@@ -813,8 +859,9 @@ def synthesize(
 
     ``held_out``: number of forward-checked reaches off the grid (0 skips the
     report); ``tonic``: the postural torque left outside the synergies
-    (:mod:`synergy_pin.tonic`); ``explored``: signals and full set from an
-    earlier :func:`explore`, to reuse; ``on_stage`` is told each stage as it starts, ``on_step`` each
+    (:mod:`synergy_pin.tonic`); ``projection``: the projection's metric;
+    ``explored``: signals and full set from an earlier :func:`explore`, to
+    reuse (re-split with ``tonic`` and ``projection``); ``on_stage`` is told each stage as it starts, ``on_step`` each
     development step.
     """
     count("number of held-out reaches", held_out, 0)
@@ -823,9 +870,10 @@ def synthesize(
     if explored is None:
         if on_stage:
             on_stage("explore")
-        sig, full = explore(robot, exploration, seed=seed, tonic=tonic)
+        sig, full = explore(robot, exploration, seed=seed, tonic=tonic, projection=projection)
     else:
         sig, full = explored
+        full = full.with_tonic(tonic).with_projection(projection)
     times["explore"] = time.perf_counter() - t0
     if on_stage:
         on_stage("develop")
@@ -837,6 +885,7 @@ def synthesize(
         full, target_error=development.target_error, max_synergies=development.max_synergies,
         grid=grid, seed=seed, n_initial=development.n_initial, mode=development.mode,
         on_step=on_step, relative=development.relative, scale=scale,
+        objective=development.objective, optimize=development.optimize,
     )
     if dev.torque_scale is None:  # an absolute target: record the scale all the same
         dev = dataclasses.replace(dev, torque_scale=scale)
@@ -859,3 +908,18 @@ def synthesize(
             warnings.warn(text, SynergyPinWarning, stacklevel=2)
     times["total"] = time.perf_counter() - t0
     return Synthesis(robot, sig, full, dev, report, final, times, tuple(notes))
+
+
+def synthesize_with(
+    robot: Robot,
+    how: Method | str = "best",
+    exploration: Exploration = Exploration(),
+    development: DevelopmentSettings = DevelopmentSettings(),
+    **kwargs: Any,
+) -> Synthesis:
+    """:func:`synthesize` with a :class:`Method` (or its name in :data:`METHODS`); the final
+    set's ``info["method"]`` records it. ``development.mode`` and ``optimize`` come from the method."""
+    m = method(how) if isinstance(how, str) else how
+    dev = dataclasses.replace(development, mode=m.mode, optimize=m.optimize or development.optimize)
+    result = synthesize(robot, exploration, dev, tonic=m.tonic, projection=m.projection, **kwargs)
+    return dataclasses.replace(result, synergies=result.synergies.with_info(method=m.record()))
