@@ -110,12 +110,17 @@ def _map(ax: plt.Axes, robot: Robot, dev: Development, values: NDArray[np.float6
 
 
 def fig2_development(dev: Development, path: str | os.PathLike[str], *, max_panels: int = 7) -> Path:
-    """Projection-error maps as proto-tasks are added, and the final set's forward-error map."""
+    """Projection-error maps as proto-tasks are added, and the final set's forward-error map.
+
+    When the proto-tasks were optimised after the greedy placement, an extra panel
+    shows the optimised set's map with the proto-tasks before and after.
+    """
     robot = dev.synergies.robot
-    steps = dev.steps
+    n_opt = len(dev.optimizations)
+    steps = list(dev.steps[: len(dev.steps) - n_opt])  # the greedy placement
     if len(steps) > max_panels:  # keep the first ones and the last one
         steps = steps[: max_panels - 1] + [steps[-1]]
-    n_panels = len(steps) + (1 if dev.forward_error_map is not None else 0)
+    n_panels = len(steps) + (1 if dev.forward_error_map is not None else 0) + (1 if n_opt else 0)
     cols = min(4, n_panels)
     rows = int(np.ceil(n_panels / cols))
     fig, axs = plt.subplots(
@@ -145,8 +150,10 @@ def fig2_development(dev: Development, path: str | os.PathLike[str], *, max_pane
         fnorm = LogNorm(vmin=max(float(np.percentile(fwd, 1)), float(fwd.max()) * 1e-4), vmax=float(fwd.max()))
         fm = _map(ax, robot, dev, fwd, fnorm, "viridis")
         _draw_arm(ax, robot, dev.synergies.q0, None)
-        ax.set_title(f"forward error at the hand, {steps[-1].n_synergies} synergies\nmean {np.mean(fwd):.1e}", fontsize=10)
+        ax.set_title(f"forward error at the hand, {dev.synergies.n_synergies} synergies\nmean {np.mean(fwd):.1e}", fontsize=10)
         fig.colorbar(fm, ax=ax, location="bottom", shrink=0.9, label="err_F at the hand [m, m/s]", extend="min")
+    if n_opt:
+        _optimisation_panel(axs.flat[n_panels - 1], robot, dev, norm)
     for ax in list(axs.flat)[n_panels:]:
         ax.set_visible(False)
     for ax in axs[:, 1:].flat:
@@ -158,6 +165,27 @@ def fig2_development(dev: Development, path: str | os.PathLike[str], *, max_pane
         f"({dev.synergies.info.get('n_exploration_signals', '?')} random exploration signals)"
     )
     return _save(fig, path)
+
+
+def _optimisation_panel(ax: plt.Axes, robot: Robot, dev: Development, norm: LogNorm) -> None:
+    """The optimised set's error map, its proto-tasks before (circles) and after (stars) the optimisation."""
+    opt_steps = dev.steps[len(dev.steps) - len(dev.optimizations):]
+    k = next((i for i, st in enumerate(opt_steps) if st is dev.final_step), len(opt_steps) - 1)
+    opt, step = dev.optimizations[k], opt_steps[k]
+    i, j = _plane(robot)
+    _map(ax, robot, dev, step.error_map, norm, "magma")
+    _draw_arm(ax, robot, dev.synergies.q0, None)
+    hand = step.proto_hand is not None
+    before = opt.before if hand else ee_positions(robot, opt.before)
+    after = opt.after if hand else ee_positions(robot, opt.after)
+    for a, b in zip(before, after):
+        ax.annotate("", xy=(b[i], b[j]), xytext=(a[i], a[j]), arrowprops=dict(arrowstyle="->", color="cyan", lw=1.2),
+                    zorder=7)
+    ax.plot(before[:, i], before[:, j], "o", mfc="white", mec="black", ms=7, zorder=8, label="greedy proto-tasks")
+    ax.plot(after[:, i], after[:, j], "*", color="cyan", mec="black", ms=13, zorder=9, label="optimised")
+    ax.legend(loc="lower left", fontsize=8)
+    ax.set_title(f"optimised: {opt.n_synergies} synergies, mean {opt.mean_before:.1e} -> {opt.mean_after:.1e}",
+                 fontsize=10)
 
 
 def fig3_subsets(study: SubsetStudy, path: str | os.PathLike[str], *, target_labels: Sequence[str] | None = None) -> Path:

@@ -865,6 +865,8 @@ def synthesize(
     development step.
     """
     count("number of held-out reaches", held_out, 0)
+    if 0 < held_out < 4:
+        raise InvalidInputError(f"the held-out report needs at least 4 reaches (or 0 to skip it), got {held_out}")
     times: dict[str, float] = {}
     t0 = time.perf_counter()
     if explored is None:
