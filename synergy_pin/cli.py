@@ -15,7 +15,6 @@ import threading
 import warnings
 from typing import Any, Callable, Iterator, Sequence
 
-
 from . import __version__, progress
 from .exceptions import InvalidInputError, SynergyPinError, SynergyPinWarning
 
@@ -144,7 +143,13 @@ def _cmd_synthesize(args: argparse.Namespace) -> int:
     from .fileio import check_writable
     from .signals import kinds
     from .storage import save
-    from .synthesis import DevelopmentSettings, Exploration, Method, method, synthesize_with
+    from .synthesis import (
+        DevelopmentSettings,
+        Exploration,
+        Method,
+        method,
+        synthesize_with,
+    )
     from .validation import count, positive
 
     positive("--target-error", args.target_error)
@@ -239,9 +244,7 @@ def _targets(args: argparse.Namespace) -> tuple[list[list[float]], list[list[flo
 def _solve_requested(args: argparse.Namespace) -> tuple[Any, list[Any]]:
     """Load ``--synergies`` (with ``--robot``/``--adapt``) and solve every requested target."""
     from .storage import load
-    from .tasks import HandReach, JointReach
-
-    from .tasks import Hitting, ViaPoint
+    from .tasks import HandReach, Hitting, JointReach, ViaPoint
 
     ee, jt = _targets(args)
     options = _solve_options(args)

@@ -59,11 +59,15 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
 
 from .dynamics import simulate
-from .exceptions import FingerprintMismatchError, InvalidInputError, SimulationError, SynergyFileError
+from .exceptions import (
+    FingerprintMismatchError,
+    InvalidInputError,
+    SimulationError,
+    SynergyFileError,
+)
 from .fileio import atomic_path, check_writable, to_jsonable
 from .kinematics import sample_workspace
 from .solver.kernels import combine

@@ -26,12 +26,17 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from .exceptions import FingerprintMismatchError, RobotLoadError, SynergyFileError, SynergyPinWarning
+from .exceptions import (
+    FingerprintMismatchError,
+    RobotLoadError,
+    SynergyFileError,
+    SynergyPinWarning,
+)
 from .fileio import atomic_path, check_writable, to_jsonable
 from .robot import Robot
 from .solver import Solution
-from .synergies import SynergySet
 from .solver.reach import PROJECTIONS
+from .synergies import SynergySet
 from .tonic import TONIC_MODES
 from .trajectory import Trajectory
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import warnings
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any, Sequence
@@ -16,19 +17,24 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-import warnings
-
 from ..exceptions import InvalidInputError, ModelCheckError, SynergyPinWarning
-from ..threads import limit_blas_threads
 from ..limits import LIMIT_TOLERANCE, JointLimits, TorqueLimits
+from ..threads import limit_blas_threads
 from ..validation import as_float_array, count
 from . import loading
 from .cards import ModelCard, load_card
-from .checks import ModelIssue, StartCheck, mass_matrix_issue, model_issues, posture_name, start_check
+from .chart import JointChart
+from .checks import (
+    ModelIssue,
+    StartCheck,
+    mass_matrix_issue,
+    model_issues,
+    posture_name,
+    start_check,
+)
+from .fingerprint import dynamics_fingerprint
 from .gripper import gripper_joints, gripper_links
 from .urdf import read_facts
-from .chart import JointChart
-from .fingerprint import dynamics_fingerprint
 
 __all__ = ["Robot", "default_threads"]
 

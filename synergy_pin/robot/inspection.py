@@ -161,7 +161,11 @@ def inspect(robot: Robot, *, n_samples: int = 512) -> Inspection:
     from scipy.stats import qmc
 
     from ..dynamics import (
-        EXPONENTIAL_ABOVE_H_RATE, RK4_STABLE_H_LAMBDA, damping_rate, damping_rate_bound, integration_method,
+        EXPONENTIAL_ABOVE_H_RATE,
+        RK4_STABLE_H_LAMBDA,
+        damping_rate,
+        damping_rate_bound,
+        integration_method,
     )
     from ..kinematics import ee_positions
     from . import loading
@@ -218,7 +222,7 @@ def inspect(robot: Robot, *, n_samples: int = 512) -> Inspection:
         mom = principal_moments(link.inertia) if np.all(np.isfinite(link.inertia)) else np.full(3, np.nan)
         links.append(LinkRow(link.name, link.declared, float(link.mass), (float(mom[0]), float(mom[1]), float(mom[2])),
                              tuple(by_link.get(link.name, ()))))
-    total_mass = float(sum(l.mass for l in facts.links.values() if l.declared and np.isfinite(l.mass))) if facts.readable \
+    total_mass = float(sum(lk.mass for lk in facts.links.values() if lk.declared and np.isfinite(lk.mass))) if facts.readable \
         else float(sum(model.inertias[j].mass for j in range(1, model.njoints)))
 
     lo, hi = robot.workspace_box()

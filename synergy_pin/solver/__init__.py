@@ -13,7 +13,15 @@ from __future__ import annotations
 from .batch import ReachBatch, group_goals
 from .reach import ReachResult, ReachSolver, SolveOptions
 from .solution import Evaluation, Solution
-from .steps import ForwardCheck, Interpolation, Projection, ideal_torques, interpolate, project, verify
+from .steps import (
+    ForwardCheck,
+    Interpolation,
+    Projection,
+    ideal_torques,
+    interpolate,
+    project,
+    verify,
+)
 
 __all__ = [
     "ReachBatch",

@@ -11,33 +11,28 @@ via-points and final hand velocities, per task.
 - refinement (:class:`PathTargets`): the landing residual of
   :mod:`.refine`, plus the via-point miss at t_v and, for hitting, the final
   hand velocity error instead of the rest condition;
-- :func:`constraint_errors`: the error at each constraint of a solved task, for JSON.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Any, Sequence
+from dataclasses import dataclass
+from typing import Any, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..kinematics import ee_positions, ee_velocities, task_target
+from ..kinematics import ee_positions, ee_velocities
 from ..robot import Robot
 from ..tasks.conditions import START_ROWS, Row
-from ..tasks.via import JointViaPoint, PathGoal, task_velocity, via_sample
+from ..tasks.via import PathGoal
 from ..trajectory import Trajectory
 from .hand_path import hand_path_conditions, solve_hand_path
-from .interpolation import combine_plan, plan_bounds
+from .interpolation import combine_plan
 from .kernels import constraint_matrix
 from .refine import RefineTargets
 from .steps import Interpolation
 
-if TYPE_CHECKING:
-    from .reach import ReachSolver, SolveOptions
-    from .solution import Solution
-
-__all__ = ["PathConditions", "PathTargets", "interpolate_paths", "constraint_errors"]
+__all__ = ["PathConditions", "PathTargets", "interpolate_paths"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,30 +75,33 @@ def _hand_points(c: PathConditions, i: int, hand: NDArray[np.float64], N: int) -
     return pts
 
 
-def interpolate_paths(solver: "ReachSolver", batch: Any, cond: PathConditions, options: "SolveOptions") -> Interpolation:
-    """Step 1 for a batch of path tasks (a :class:`~.batch.ReachBatch` with their linear rows).
+def interpolate_paths(
+    free: Interpolation,
+    batch: Any,
+    cond: PathConditions,
+    theta: Trajectory,
+    q0: NDArray[np.float64],
+    robot: Robot,
+    *,
+    bounds: Any | None,
+    metric: NDArray[np.float64] | None,
+    best_fit: bool,
+) -> Interpolation:
+    """Step 1 for the hand-space tasks of a batch of path tasks (a :class:`~.batch.ReachBatch` with their linear rows).
 
-    Joint-space tasks take the joint-space solve as it is (within the joint
-    limits when asked); hand-space tasks start from it and solve their hand
-    conditions (:func:`~.hand_path.solve_hand_path`) with the set's criterion.
+    ``free``: the joint-space solve of the batch's linear rows (within the joint
+    limits when asked), where every task starts; hand-space tasks then solve their
+    hand conditions (:func:`~.hand_path.solve_hand_path`) in the criterion's
+    ``metric`` within ``bounds`` (the joint limits on the plan, or ``None``).
     err_I of a hand-space task is ‖[hand misses, velocity miss, linear rows]‖ [m, m/s, rad/s].
     """
     hand_space = np.asarray(batch.hand_space, dtype=bool)
-    if not hand_space.any():
-        return solver.interpolate(batch, options)
-    joint = replace(batch, hand_space=np.zeros(batch.size, dtype=bool))
-    # The joint-space plans are only a start for the hand-space solves: never raise on them.
-    free = solver.interpolate(joint, replace(options, best_fit=True))
-    theta, q0, robot = solver.theta, solver.q0, solver.robot
     N = theta.n_steps
     alpha = free.alpha.copy()
     err = free.err_interpolation.copy()
     assert free.limits_active is not None and free.q_final is not None and free.hand_iterations is not None
     active = free.limits_active.copy()
     iters = free.hand_iterations.copy()
-    limits = solver.plan_limits if options.joint_limits and not solver.plan_limits.is_empty else None
-    bounds = None if limits is None else plan_bounds(theta, q0, limits)
-    metric = solver.metric(options.criterion)
     mats: dict[tuple[Row, ...], NDArray[np.float64]] = {}
     for i in np.flatnonzero(hand_space):
         vel = None if np.isnan(cond.velocity[i, 0]) else cond.velocity[i]
@@ -113,7 +111,7 @@ def interpolate_paths(solver: "ReachSolver", batch: Any, cond: PathConditions, o
         C = mats[rows]
         conditions = hand_path_conditions(robot, theta, q0, _hand_points(cond, i, batch.hand, N), vel)
         sol = solve_hand_path(
-            conditions, C, np.zeros(C.shape[0]), alpha[i], metric=metric, bounds=bounds, best_fit=options.best_fit,
+            conditions, C, np.zeros(C.shape[0]), alpha[i], metric=metric, bounds=bounds, best_fit=best_fit,
             what=f"the hand conditions of task {i} (via-point, target{', final velocity' if vel is not None else ''})",
         )
         rest = C @ sol.alpha
@@ -174,47 +172,3 @@ class PathTargets(RefineTargets):
             j = np.flatnonzero(joint_via)
             extra[j, :nv] = robot.difference(q[rows[j], n[j]], self.via_q[idx[j]])
         return np.concatenate([base, extra], axis=1)
-
-
-def constraint_errors(solution: "Solution") -> dict[str, Any]:
-    """The error at each constraint of a solved via-point or hitting task, for JSON.
-
-    Measured on the simulated reach when there is one (else on the plan), with
-    the plan's value beside it (``..._plan``):
-
-    - ``t_via`` [s]: the grid time the via-point is met at (nearest the requested one);
-    - ``err_via`` [m]: how far the hand passes from a hand via-point at ``t_via``
-      (``err_via_q`` [rad | m] for a joint via-point);
-    - ``err_final_velocity`` [m/s]: ‖ṗ(T) − v*‖ for a hitting task, and
-      ``err_final_velocity_rel`` = that / ‖v*‖; ``final_hand_velocity`` [m/s] the one achieved.
-    """
-    task, robot = solution.task, solution.robot
-    out: dict[str, Any] = {}
-    plan = solution.trajectory
-    runs = [("", solution.forward if solution.forward is not None else plan), ("_plan", plan)]
-    t = plan.t
-    t_via = getattr(task, "t_via", None)
-    if t_via is not None:
-        n = via_sample(t, t_via)
-        out["t_via"] = float(t[n])
-        for suffix, tr in runs:
-            if isinstance(task, JointViaPoint):
-                qv = np.asarray(task.q_via, dtype=float)
-                out["err_via_q" + suffix] = float(np.linalg.norm(robot.difference(tr.q[0, n], qv)))
-            else:
-                pv = task_target(robot, getattr(task, "p_via"), "via-point")
-                out["err_via" + suffix] = float(np.linalg.norm(ee_positions(robot, tr.q[0, n]) - pv))
-    vel = getattr(task, "final_velocity", None)
-    if vel is not None:
-        v_star = task_velocity(robot, vel)
-        out["final_velocity"] = v_star.tolist()
-        for suffix, tr in runs:
-            pd = ee_velocities(robot, tr.q[0, -1], tr.v[0, -1])
-            e = float(np.linalg.norm(pd - v_star))
-            out["err_final_velocity" + suffix] = e
-            speed = float(np.linalg.norm(v_star))
-            out["err_final_velocity_rel" + suffix] = e / speed if speed > 0 else None
-            if not suffix:
-                out["final_hand_velocity"] = pd.tolist()
-    return out
-

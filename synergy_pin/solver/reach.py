@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Callable
 from functools import cached_property
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -15,19 +14,27 @@ from ..exceptions import InvalidInputError
 from ..limits import JointLimits, TorqueLimits
 from ..robot import Robot
 from ..tasks import Goal, Task
-from ..tasks.via import PathGoal, TimedTask
 from ..tasks.conditions import START_ROWS, Row
+from ..tasks.via import PathGoal, TimedTask
 from ..tonic import check_tonic, tonic_torque
 from ..trajectory import Trajectory, trapezoid_weights
 from .batch import ReachBatch, group_goals
 from .hand import CRITERIA, hand_metric, solve_hand, solve_hand_batch
 from .interpolation import combine_plan, plan_bounds, within_joint_limits
 from .kernels import Interpolator, Projector, combine, constraint_matrix
-from .projection import TorqueBounds, torque_bounds, within_torque_limits
 from .paths import PathConditions, PathTargets, interpolate_paths
-from .refine import DEFAULT_TOL, RefineTargets, Refinement, refine
+from .projection import TorqueBounds, torque_bounds, within_torque_limits
+from .refine import DEFAULT_TOL, Refinement, RefineTargets, refine
 from .solution import Evaluation, Solution
-from .steps import ForwardCheck, Interpolation, Projection, forward_check, ideal_torques, interpolate, project
+from .steps import (
+    ForwardCheck,
+    Interpolation,
+    Projection,
+    forward_check,
+    ideal_torques,
+    interpolate,
+    project,
+)
 
 __all__ = ["ReachSolver", "ReachResult", "SolveOptions", "Actuation", "PLAN_MARGIN", "PROJECTIONS", "check_projection"]
 
@@ -317,6 +324,19 @@ class ReachSolver:
             err[joint_rows] = batch.take(joint_rows).residuals(q[joint_rows], v[joint_rows])
         return Interpolation(alpha, Trajectory(tr.t, q, v, a), err, q_final, active, iters)
 
+    def interpolate_paths(self, batch: ReachBatch, cond: PathConditions, options: SolveOptions = SolveOptions()) -> Interpolation:
+        """Step 1 for a batch of path tasks (via-points, hitting): see :func:`.paths.interpolate_paths`."""
+        assert batch.hand_space is not None
+        if not batch.hand_space.any():
+            return self.interpolate(batch, options)
+        joint = replace(batch, hand_space=np.zeros(batch.size, dtype=bool))
+        # The joint-space plans are only a start for the hand-space solves: never raise on them.
+        free = self.interpolate(joint, replace(options, best_fit=True))
+        limits = self.plan_limits if options.joint_limits and not self.plan_limits.is_empty else None
+        bounds = None if limits is None else plan_bounds(self.theta, self.q0, limits)
+        return interpolate_paths(free, batch, cond, self.theta, self.q0, self.robot, bounds=bounds,
+                                 metric=self.metric(options.criterion), best_fit=options.best_fit)
+
     def _hand_alpha(
         self, batch: ReachBatch, i: int, alpha0: NDArray[np.float64], limits: JointLimits | None, options: SolveOptions
     ) -> tuple[NDArray[np.float64], int, bool, float]:
@@ -392,7 +412,7 @@ class ReachSolver:
         instead of the paper's steps 2-3 (``β = Φ⁺(D(Θα) − τ_tonic)``), e.g. a map
         learned from observed data (:mod:`synergy_pin.learning`), which never calls D.
         """
-        interp = self.interpolate(batch, options) if paths is None else interpolate_paths(self, batch, paths, options)
+        interp = self.interpolate(batch, options) if paths is None else self.interpolate_paths(batch, paths, options)
         if actuation is None:
             tonic = tonic_torque(self.robot, self.tonic, interp.trajectory.q, self.q0)
             proj = self.project(ideal_torques(self.robot, interp), options, tonic)

@@ -146,7 +146,6 @@ def refine(
         return u if tonic is None else u + tonic[rows]
 
     M, K = beta0.shape
-    nv = robot.nv
     gram = _gram(phi, duration)
     all_idx = np.arange(M)
     beta = beta0.copy()

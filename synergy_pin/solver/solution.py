@@ -8,12 +8,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..kinematics import ee_positions, ee_velocities
+from ..kinematics import ee_positions, ee_velocities, task_target
 from ..robot import Robot
 from ..tasks import Task
+from ..tasks.via import JointViaPoint, TimedTask, task_velocity, via_sample
 from ..trajectory import Trajectory, trapezoid_weights
 
-__all__ = ["Solution", "Evaluation"]
+__all__ = ["Solution", "Evaluation", "constraint_errors"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,7 +51,7 @@ class Solution:
 
     Via-point and hitting tasks add the error at each of their constraints to
     :meth:`to_dict` (``err_via`` [m], ``err_final_velocity`` [m/s], ...; see
-    :func:`synergy_pin.solver.paths.constraint_errors`); their ``err_forward``
+    :func:`constraint_errors`); their ``err_forward``
     and ``err_forward_ee`` still measure the final state against rest at the target.
 
     :meth:`residuals` recomputes every error from the arrays, so a solution can
@@ -148,9 +149,8 @@ class Solution:
         }
         if self.controller != "dynamics":
             out["controller"] = self.controller
-        hook = getattr(self.task, "constraint_errors", None)
-        if hook is not None:
-            out.update(hook(self))
+        if isinstance(self.task, TimedTask):
+            out.update(constraint_errors(self))
         # NaN (err_P of a learned controller, which never computes ũ) is not JSON: write null.
         return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in out.items()}
 
@@ -180,3 +180,47 @@ class Evaluation:
             if value is not None:
                 out[key] = value
         return out
+
+
+def constraint_errors(solution: Solution) -> dict[str, Any]:
+    """The error at each constraint of a solved via-point or hitting task, for JSON.
+
+    Measured on the simulated reach when there is one (else on the plan), with
+    the plan's value beside it (``..._plan``):
+
+    - ``t_via`` [s]: the grid time the via-point is met at (nearest the requested one);
+    - ``err_via`` [m]: how far the hand passes from a hand via-point at ``t_via``
+      (``err_via_q`` [rad | m] for a joint via-point);
+    - ``err_final_velocity`` [m/s]: ‖ṗ(T) − v*‖ for a hitting task, and
+      ``err_final_velocity_rel`` = that / ‖v*‖; ``final_hand_velocity`` [m/s] the one achieved.
+    """
+    task, robot = solution.task, solution.robot
+    out: dict[str, Any] = {}
+    plan = solution.trajectory
+    runs = [("", solution.forward if solution.forward is not None else plan), ("_plan", plan)]
+    t = plan.t
+    t_via = getattr(task, "t_via", None)
+    if t_via is not None:
+        n = via_sample(t, t_via)
+        out["t_via"] = float(t[n])
+        for suffix, tr in runs:
+            if isinstance(task, JointViaPoint):
+                qv = np.asarray(task.q_via, dtype=float)
+                out["err_via_q" + suffix] = float(np.linalg.norm(robot.difference(tr.q[0, n], qv)))
+            else:
+                pv = task_target(robot, getattr(task, "p_via"), "via-point")
+                out["err_via" + suffix] = float(np.linalg.norm(ee_positions(robot, tr.q[0, n]) - pv))
+    vel = getattr(task, "final_velocity", None)
+    if vel is not None:
+        v_star = task_velocity(robot, vel)
+        out["final_velocity"] = v_star.tolist()
+        for suffix, tr in runs:
+            pd = ee_velocities(robot, tr.q[0, -1], tr.v[0, -1])
+            e = float(np.linalg.norm(pd - v_star))
+            out["err_final_velocity" + suffix] = e
+            speed = float(np.linalg.norm(v_star))
+            out["err_final_velocity_rel" + suffix] = e / speed if speed > 0 else None
+            if not suffix:
+                out["final_hand_velocity"] = pd.tolist()
+    return out
+

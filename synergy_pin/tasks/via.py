@@ -26,7 +26,6 @@ from __future__ import annotations
 
 from abc import abstractmethod
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -116,12 +115,6 @@ class TimedTask(Task):
     @abstractmethod
     def resolve_on(self, robot: Robot, q0: NDArray[np.float64], t: NDArray[np.float64]) -> PathGoal:
         """The conditions on the interpolant for ``robot`` from ``q0`` (nv,) on the grid ``t`` (N+1,) [s]."""
-
-    def constraint_errors(self, solution: Any) -> dict[str, Any]:
-        """Per-constraint errors of a solved task, for JSON (see :func:`synergy_pin.solver.paths.constraint_errors`)."""
-        from ..solver.paths import constraint_errors
-
-        return constraint_errors(solution)
 
 
 def _via_rows(n_via: int | None) -> tuple[Row, ...]:
