@@ -60,3 +60,11 @@ class FingerprintMismatchError(SynergyPinError):
 
 class SimulationError(SynergyPinError):
     """The forward simulation diverged (non-finite state)."""
+
+
+class StudySpecError(InvalidInputError):
+    """A study file (TOML) is malformed or has a bad value.
+
+    Attributes: ``path`` (the file) and ``key`` (the dotted key, e.g.
+    ``exploration.n_signals``; empty for a syntax error).
+    """

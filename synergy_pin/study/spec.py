@@ -1,0 +1,420 @@
+"""Study files: a TOML description of the axes of a study, parsed into cells.
+
+A study is the Cartesian product of its axes; each combination is one
+:class:`Cell`, i.e. one :func:`~synergy_pin.synthesis.synthesize` call and its
+held-out evaluation. Every setting below may be a single value or a list; a
+list is an axis. The file::
+
+    name = "quick"                      # default: the file's name
+    robots = ["planar_arm_2dof", { name = "ur5", span = 0.5 }]
+    seeds = [0, 1]                      # or { start = 0, count = 10 }
+
+    [exploration]
+    kind = ["random", "minimum-jerk"]   # registered signal kinds
+    n_signals = [30, 60, 90]
+    duration = 1.0                      # T [s]
+    n_steps = 1000                      # N
+
+    [development]
+    target_error = 1e-3                 # mean err_P over the grid [N·m·s^½]
+    max_synergies = 12
+    grid_size = 900
+    n_initial = 2                       # single value only
+
+    [evaluation]
+    held_out = 25                       # forward-checked reaches off the grid (0: none)
+
+    [solver]
+    threads = 1                         # threads of each cell's batched dynamics
+
+    [bodies.forearm_mass]               # a family of varied bodies (optional)
+    links = ["forearm"]
+    mass = 1                            # the factor's exponent on the links' masses
+    length = 0                          # ... and on their lengths
+    factors = [0.5, 0.71, 1.41, 2.0]
+
+    [adaptation]
+    compare = true                      # on every body, also evaluate the nominal body's set
+
+A robot is a name or path (as ``--robot``) or a table with ``name`` and any of
+``end_effector``, ``lock`` (list of joints), ``span`` [rad | m]. With
+``[bodies]``, the body axis is the nominal body plus every family member
+(factor 1 is the nominal body and is not repeated). Validation is complete
+before any work starts; a bad file raises :class:`StudySpecError` naming the
+key. Robots are not loaded here: a robot that cannot load is a failed cell.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+from ..exceptions import StudySpecError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10 (the tomli dependency has a marker)
+    import tomli as tomllib
+
+__all__ = ["Study", "Cell", "RobotSpec", "BodySpec", "NOMINAL", "load_study", "parse_study", "bundled_study",
+           "STUDIES_DIR"]
+
+
+def _studies_dir() -> Path:
+    """Folder of the shipped study files (inside the wheel, or the source tree's ``studies/``)."""
+    here = Path(__file__).resolve().parent.parent
+    for candidate in (here / "_studies", here.parent / "studies"):
+        if candidate.is_dir():
+            return candidate
+    return here.parent / "studies"
+
+
+STUDIES_DIR: Path = _studies_dir()
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """How a cell loads its robot: ``name`` (as ``--robot``) and the load options."""
+
+    name: str
+    end_effector: str | None = None
+    lock: tuple[str, ...] | None = None
+    span: float | None = None
+
+    def record(self) -> dict[str, Any]:
+        return {"name": self.name, "end_effector": self.end_effector,
+                "lock": None if self.lock is None else list(self.lock), "span": self.span}
+
+
+@dataclass(frozen=True)
+class BodySpec:
+    """A body variation: links' masses × ``factor ** mass``, lengths × ``factor ** length``.
+
+    ``family`` names the variation (``"nominal"``: the body as loaded).
+    """
+
+    family: str
+    factor: float = 1.0
+    links: tuple[str, ...] = ()
+    mass: float = 0.0
+    length: float = 0.0
+
+    @property
+    def is_nominal(self) -> bool:
+        return self.family == "nominal"
+
+    @property
+    def label(self) -> str:
+        return "nominal" if self.is_nominal else f"{self.family}×{self.factor:g}"
+
+    def mass_factors(self) -> dict[str, float]:
+        return {link: self.factor ** self.mass for link in self.links} if self.mass else {}
+
+    def length_factors(self) -> dict[str, float]:
+        return {link: self.factor ** self.length for link in self.links} if self.length else {}
+
+    def record(self) -> dict[str, Any]:
+        return {"family": self.family, "factor": self.factor, "links": list(self.links),
+                "mass_exponent": self.mass, "length_exponent": self.length}
+
+
+NOMINAL = BodySpec("nominal")
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One task of a study: load and vary the robot, synthesize, evaluate.
+
+    ``threads`` (threads of the batched dynamics) does not change the numbers
+    and is left out of :meth:`params` and :attr:`id`.
+    """
+
+    study: str
+    robot: RobotSpec
+    body: BodySpec
+    kind: str
+    n_signals: int
+    duration: float
+    n_steps: int
+    target_error: float
+    max_synergies: int
+    grid_size: int
+    n_initial: int
+    seed: int
+    held_out: int
+    compare_adaptation: bool = False
+    threads: int = 1
+
+    def params(self) -> dict[str, Any]:
+        """The cell's parameters as JSON: what its record is keyed on."""
+        return {
+            "robot": self.robot.record(),
+            "body": self.body.record(),
+            "exploration": {"kind": self.kind, "n_signals": self.n_signals, "duration": self.duration,
+                            "n_steps": self.n_steps},
+            "development": {"target_error": self.target_error, "max_synergies": self.max_synergies,
+                            "grid_size": self.grid_size, "n_initial": self.n_initial},
+            "seed": self.seed,
+            "held_out": self.held_out,
+            "compare_adaptation": self.compare_adaptation,
+        }
+
+    @property
+    def id(self) -> str:
+        """Stable 16-hex-digit hash of :meth:`params` (the study's name is not part of it)."""
+        blob = json.dumps(self.params(), sort_keys=True, separators=(",", ":")).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+    def reference(self) -> "Cell":
+        """The cell whose set is adapted to this cell's body: the same settings on the nominal body."""
+        return dataclasses.replace(self, body=NOMINAL)
+
+    def describe(self) -> str:
+        """Short human-readable label."""
+        return (f"{self.robot.name} [{self.body.label}] {self.kind}×{self.n_signals} seed {self.seed}")
+
+
+@dataclass(frozen=True)
+class Study:
+    """A parsed study file: its name, the source text, and its cells in a fixed order."""
+
+    name: str
+    cells: tuple[Cell, ...]
+    source: str = ""
+    path: str | None = None
+    axes: tuple[str, ...] = ()
+
+    @property
+    def compare_adaptation(self) -> bool:
+        return any(c.compare_adaptation for c in self.cells)
+
+    def with_seeds(self, seeds: Sequence[int]) -> "Study":
+        """The same study over other seeds (the cells' order by seed follows ``seeds``)."""
+        base = {c.id: c for c in self.cells if c.seed == self.cells[0].seed}
+        cells = tuple(dataclasses.replace(c, seed=int(s)) for c in base.values() for s in seeds)
+        return dataclasses.replace(self, cells=cells)
+
+
+# ------------------------------------------------------------------ parsing
+class _Reader:
+    """Typed access to the TOML document with errors naming the dotted key."""
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+
+    def fail(self, key: str, message: str) -> StudySpecError:
+        where = f"{key}: " if key else ""
+        return StudySpecError(f"{self.path}: {where}{message}", path=self.path, key=key)
+
+    def table(self, doc: Mapping[str, Any], key: str, allowed: Sequence[str]) -> dict[str, Any]:
+        value = doc.get(key.rsplit(".", 1)[-1], {})
+        if not isinstance(value, dict):
+            raise self.fail(key, f"expected a table [{key}], got {_kind(value)}")
+        self.known(value, key, allowed)
+        return value
+
+    def known(self, table: Mapping[str, Any], prefix: str, allowed: Sequence[str]) -> None:
+        for k in table:
+            if k not in allowed:
+                name = f"{prefix}.{k}" if prefix else k
+                raise self.fail(name, f"unknown key; expected one of: {', '.join(allowed)}")
+
+    def values(self, key: str, raw: Any, one: Callable[[str, Any], Any], *, axis: bool = True) -> list[Any]:
+        """``raw`` as a non-empty list of checked values (a single value is a list of one)."""
+        if isinstance(raw, list):
+            if not axis:
+                raise self.fail(key, "takes a single value, not a list")
+            if not raw:
+                raise self.fail(key, "the list is empty; give at least one value")
+            out = [one(f"{key}[{i}]", v) for i, v in enumerate(raw)]
+            if len(set(map(_freeze, out))) != len(out):
+                raise self.fail(key, f"the list repeats a value: {raw}")
+            return out
+        return [one(key, raw)]
+
+    # scalar checkers -------------------------------------------------------
+    def integer(self, minimum: int) -> Callable[[str, Any], int]:
+        def check(key: str, v: Any) -> int:
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise self.fail(key, f"expected a whole number ≥ {minimum}, got {_show(v)}")
+            if v < minimum:
+                raise self.fail(key, f"must be ≥ {minimum}, got {v}")
+            return int(v)
+        return check
+
+    def number(self, key: str, v: Any) -> float:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+            raise self.fail(key, f"expected a finite number > 0, got {_show(v)}")
+        return float(v)
+
+    def exponent(self, key: str, v: Any) -> float:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise self.fail(key, f"expected a finite number (the factor's exponent), got {_show(v)}")
+        return float(v)
+
+    def string(self, key: str, v: Any) -> str:
+        if not isinstance(v, str) or not v.strip():
+            raise self.fail(key, f"expected a non-empty string, got {_show(v)}")
+        return v
+
+
+def _kind(v: Any) -> str:
+    return {dict: "a table", list: "a list", str: "a string", bool: "a boolean"}.get(type(v), type(v).__name__)
+
+
+def _show(v: Any) -> str:
+    return repr(v) if not isinstance(v, (dict, list)) else _kind(v)
+
+
+def _freeze(v: Any) -> Any:
+    return json.dumps(v, sort_keys=True, default=str) if isinstance(v, (dict, list, RobotSpec)) else v
+
+
+_TOP = ("name", "robots", "seeds", "exploration", "development", "evaluation", "solver", "bodies", "adaptation")
+_EXPLORATION = ("kind", "n_signals", "duration", "n_steps")
+_DEVELOPMENT = ("target_error", "max_synergies", "grid_size", "n_initial")
+_ROBOT = ("name", "end_effector", "lock", "span")
+_BODY = ("links", "mass", "length", "factors")
+
+
+def _robot(r: _Reader, key: str, v: Any) -> RobotSpec:
+    if isinstance(v, str):
+        return RobotSpec(r.string(key, v))
+    if not isinstance(v, dict):
+        raise r.fail(key, f"expected a robot name or a table {{ name = ..., span = ... }}, got {_show(v)}")
+    r.known(v, key, _ROBOT)
+    if "name" not in v:
+        raise r.fail(f"{key}.name", "missing; give the robot's name or URDF path")
+    lock = v.get("lock")
+    if lock is not None:
+        if not isinstance(lock, list):
+            raise r.fail(f"{key}.lock", f"expected a list of joint names, got {_show(lock)}")
+        lock = tuple(r.string(f"{key}.lock[{i}]", j) for i, j in enumerate(lock))
+    ee = v.get("end_effector")
+    return RobotSpec(
+        r.string(f"{key}.name", v["name"]),
+        None if ee is None else r.string(f"{key}.end_effector", ee),
+        lock,
+        None if v.get("span") is None else r.number(f"{key}.span", v["span"]),
+    )
+
+
+def _seeds(r: _Reader, raw: Any) -> list[int]:
+    if isinstance(raw, dict):
+        r.known(raw, "seeds", ("start", "count"))
+        start = r.integer(0)("seeds.start", raw.get("start", 0))
+        n = r.integer(1)("seeds.count", raw.get("count", 1))
+        return list(range(start, start + n))
+    return r.values("seeds", raw, r.integer(0))
+
+
+def _bodies(r: _Reader, raw: Any) -> list[BodySpec]:
+    if not isinstance(raw, dict):
+        raise r.fail("bodies", f"expected tables [bodies.NAME], got {_kind(raw)}")
+    out = [NOMINAL]
+    for family, spec in raw.items():
+        key = f"bodies.{family}"
+        if family == "nominal":
+            raise r.fail(key, "'nominal' is the unvaried body and is always included; choose another name")
+        if not isinstance(spec, dict):
+            raise r.fail(key, f"expected a table with {', '.join(_BODY)}, got {_kind(spec)}")
+        r.known(spec, key, _BODY)
+        for need in ("links", "factors"):
+            if need not in spec:
+                raise r.fail(f"{key}.{need}", "missing")
+        links = spec["links"]
+        if not isinstance(links, list) or not links:
+            raise r.fail(f"{key}.links", f"expected a non-empty list of link names, got {_show(links)}")
+        names = tuple(r.string(f"{key}.links[{i}]", name) for i, name in enumerate(links))
+        mass = r.exponent(f"{key}.mass", spec.get("mass", 0))
+        length = r.exponent(f"{key}.length", spec.get("length", 0))
+        if mass == 0 and length == 0:
+            raise r.fail(key, "give a non-zero exponent for mass or length (or both)")
+        factors = r.values(f"{key}.factors", spec["factors"], r.number)
+        out += [BodySpec(family, f, names, mass, length) for f in factors if f != 1.0]
+    return out
+
+
+def parse_study(text: str, path: str = "<study>", *, kinds: Sequence[str] | None = None) -> Study:
+    """Parse and validate a study file's ``text``; ``path`` names it in error messages."""
+    if kinds is None:
+        from ..signals import kinds as registered
+
+        kinds = registered()
+    r = _Reader(path)
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise r.fail("", f"not valid TOML: {exc}") from None
+    r.known(doc, "", _TOP)
+    name = r.string("name", doc["name"]) if "name" in doc else Path(path).stem
+    if "robots" not in doc:
+        raise r.fail("robots", "missing; list the robots, e.g. robots = [\"planar_arm_2dof\"]")
+    robots = r.values("robots", doc["robots"], lambda k, v: _robot(r, k, v))
+    seeds = _seeds(r, doc.get("seeds", 0))
+
+    ex = r.table(doc, "exploration", _EXPLORATION)
+
+    def kind(key: str, v: Any) -> str:
+        s = r.string(key, v)
+        if s not in kinds:
+            raise r.fail(key, f"unknown signal kind {s!r}; choose one of {', '.join(kinds)}")
+        return s
+
+    axes: dict[str, list[Any]] = {
+        "kind": r.values("exploration.kind", ex.get("kind", "random"), kind),
+        "n_signals": r.values("exploration.n_signals", ex.get("n_signals", 90), r.integer(1)),
+        "duration": r.values("exploration.duration", ex.get("duration", 1.0), r.number),
+        "n_steps": r.values("exploration.n_steps", ex.get("n_steps", 1000), r.integer(2)),
+    }
+    dev = r.table(doc, "development", _DEVELOPMENT)
+    axes |= {
+        "target_error": r.values("development.target_error", dev.get("target_error", 1e-3), r.number),
+        "max_synergies": r.values("development.max_synergies", dev.get("max_synergies", 12), r.integer(1)),
+        "grid_size": r.values("development.grid_size", dev.get("grid_size", 900), r.integer(4)),
+    }
+    n_initial = r.values("development.n_initial", dev.get("n_initial", 2), r.integer(1), axis=False)[0]
+    ev = r.table(doc, "evaluation", ("held_out",))
+    held_out = r.values("evaluation.held_out", ev.get("held_out", 25), r.integer(0), axis=False)[0]
+    so = r.table(doc, "solver", ("threads",))
+    threads = r.values("solver.threads", so.get("threads", 1), r.integer(1), axis=False)[0]
+    bodies = _bodies(r, doc["bodies"]) if "bodies" in doc else [NOMINAL]
+    ad = r.table(doc, "adaptation", ("compare",))
+    compare = ad.get("compare", False)
+    if not isinstance(compare, bool):
+        raise r.fail("adaptation.compare", f"expected true or false, got {_show(compare)}")
+
+    cells = tuple(
+        Cell(name, rob, body, k, n, T, N, e, m, g, n_initial, s, held_out, compare, threads)
+        for rob, body, k, n, T, N, e, m, g, s in itertools.product(
+            robots, bodies, axes["kind"], axes["n_signals"], axes["duration"], axes["n_steps"],
+            axes["target_error"], axes["max_synergies"], axes["grid_size"], seeds,
+        )
+    )
+    named_axes = [k for k, v in (("robot", robots), ("body", bodies), *axes.items(), ("seed", seeds)) if len(v) > 1]
+    return Study(name, cells, text, path, tuple(named_axes))
+
+
+def load_study(path: str | os.PathLike[str]) -> Study:
+    """Read and validate the study file at ``path``."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise StudySpecError(f"study file '{p}' does not exist", path=str(p), key="") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise StudySpecError(f"cannot read study file '{p}': {exc}", path=str(p), key="") from None
+    return parse_study(text, str(p))
+
+
+def bundled_study(name: str) -> Study:
+    """A study file shipped with synergy-pin (``studies/NAME.toml``), e.g. ``"adaptation"``."""
+    return load_study(STUDIES_DIR / f"{name}.toml")
