@@ -1,0 +1,54 @@
+"""Studies: sweeps of the synthesis pipeline over robots, bodies, exploration, development and seeds.
+
+- :mod:`.spec`: the TOML study file, validated into :class:`Cell` objects;
+- :mod:`.cell`: one cell as a task (synthesize, evaluate, compare adaptation);
+- :mod:`.records`: the append-only table of results, one JSON line per cell;
+- :mod:`.runner`: the cells on Dask (a local cluster or a scheduler), resumable;
+- :mod:`.report` and :mod:`.figures` (edges): tables and plots of a study folder.
+
+::
+
+    from synergy_pin.study import load_study, run_study, write_report
+    run = run_study(load_study("studies/quick.toml"), "results/quick", workers=2)
+    write_report("results/quick")
+"""
+
+from __future__ import annotations
+
+from .cell import CellResult, ReferenceSet, reference_set, run_cell
+from .records import RecordStore, comparable
+from .runner import StudyRun, connect, local_cluster, run_study
+from .spec import NOMINAL, STUDIES_DIR, BodySpec, Cell, RobotSpec, Study, bundled_study, load_study, parse_study
+
+__all__ = [
+    "Study",
+    "Cell",
+    "RobotSpec",
+    "BodySpec",
+    "NOMINAL",
+    "load_study",
+    "parse_study",
+    "bundled_study",
+    "STUDIES_DIR",
+    "run_cell",
+    "reference_set",
+    "CellResult",
+    "ReferenceSet",
+    "RecordStore",
+    "comparable",
+    "run_study",
+    "StudyRun",
+    "local_cluster",
+    "connect",
+    "write_report",
+]
+
+
+def write_report(folder):  # type: ignore[no-untyped-def]
+    """Write the study's tables and plots (see :func:`synergy_pin.study.report.write_report`).
+
+    Imported lazily: the report's plots need matplotlib, which the rest of the package does not load.
+    """
+    from .report import write_report as _write_report
+
+    return _write_report(folder)
