@@ -223,9 +223,15 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .fileio import ensure_dir
-    from .reproduce import figures, format_figures, format_table1, table1
+    from .reproduce import adaptation, figures, format_adaptation, format_figures, format_table1, table1
 
     out = ensure_dir(args.out)
+    if args.what == "adaptation":
+        summary = adaptation(out, seed=args.seed, workers=args.workers)
+        print(format_adaptation(summary))
+        print(f"wrote {out / 'fig6_adaptation.png'}, {out / 'adaptation.json'} and the study in "
+              f"{out / 'adaptation_study'}/ ({summary['seconds']:.0f} s)")
+        return 0
     tab = None
     if args.what in ("table1", "all"):
         tab = table1(out, seed=args.seed)
@@ -274,6 +280,47 @@ def _cmd_info(args: argparse.Namespace) -> int:
     if "held_out" in info:
         h = info["held_out"]
         print(f"held-out: err_forward_ee mean {h['err_forward_ee_mean']:.2e} m, max {h['err_forward_ee_max']:.2e} m")
+    return 0
+
+
+def _cmd_study(args: argparse.Namespace) -> int:
+    from .study import load_study, run_study
+    from .validation import count
+
+    if args.workers is not None:
+        count("--workers", args.workers, 1)
+    if args.workers is not None and args.scheduler:
+        raise InvalidInputError("give --workers (a local cluster) or --scheduler (an existing one), not both")
+    study = load_study(args.study)
+    where = args.scheduler or f"a local cluster of {args.workers or 'one worker per core'}"
+    progress.status(f"study '{study.name}': {len(study.cells)} cells on {where}; records in {args.out}")
+    run = run_study(study, args.out, workers=args.workers, scheduler=args.scheduler, keep_sets=args.keep_sets,
+                    retry_failed=args.retry_failed)
+    print(f"study '{study.name}': {run.total} cells, {run.ran} run now, {run.skipped} already recorded, "
+          f"{run.failed} failed; records in {run.folder / 'records.jsonl'}")
+    for line in run.errors[:10]:
+        print(f"  failed: {line}", file=sys.stderr)
+    if len(run.errors) > 10:
+        print(f"  ... and {len(run.errors) - 10} more failed cells", file=sys.stderr)
+    if args.report:
+        _print_report(args.out)
+    return 1 if run.failed else 0
+
+
+def _print_report(folder: str) -> None:
+    from .study import write_report
+
+    files = write_report(folder)
+    page = next(f for f in files if f.name == "README.md")
+    print(f"wrote the report ({len(files)} files: tables as Markdown and CSV, plots as PNG): {page}")
+
+
+def _cmd_study_report(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    if not Path(args.folder).is_dir():
+        raise InvalidInputError(f"'{args.folder}' is not a folder; give the --out folder of 'synergy-pin study'")
+    _print_report(args.folder)
     return 0
 
 
@@ -340,11 +387,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rep.add_argument(
         "what",
-        choices=["table1", "figures", "all"],
+        choices=["table1", "figures", "all", "adaptation"],
         help="table1: maximum errors of the full exploration sets (100 minimum-jerk, 90 random signals) on 13 "
         "circle targets; figures: Figures 1-3 (exploration, development, random subsets and PCA) with the "
-        "numbers behind them; all: both",
+        "numbers behind them; all: both (about 10 s); adaptation: the body-adaptation study "
+        "(studies/adaptation.toml) on a local Dask cluster and Figure 6 (1-2 minutes on 2 cores)",
     )
+    rep.add_argument("--workers", type=int, metavar="N",
+                     help="adaptation: local cluster size (default: one worker per core)")
     rep.add_argument("--out", required=True, metavar="DIR", help="folder for the results (created if missing)")
     _add_common(rep)
     rep.set_defaults(handler=_cmd_reproduce)
@@ -360,6 +410,35 @@ def build_parser() -> argparse.ArgumentParser:
     ad.add_argument("--out", required=True, metavar="FILE.npz", help="where to write the adapted set")
     _add_common(ad, seed=False)
     ad.set_defaults(handler=_cmd_adapt)
+
+    st = sub.add_parser(
+        "study",
+        help="run a study (a sweep of synthesize over robots, bodies, exploration, seeds) on Dask",
+        description="Run every cell of a study file (TOML; see studies/quick.toml) as a Dask task: synthesize, "
+        "then evaluate on held-out reaches. Each finished cell is appended at once to DIR/records.jsonl; "
+        "a rerun skips the recorded cells, so an interrupted study resumes where it stopped. A failed cell "
+        "is recorded with its error and does not stop the others. Exit status 1 when a cell failed.",
+    )
+    st.add_argument("study", metavar="STUDY.toml", help="the study file")
+    st.add_argument("--out", required=True, metavar="DIR", help="folder for the records, sets and report (created if missing)")
+    st.add_argument("--workers", type=int, metavar="N",
+                    help="size of the embedded local cluster: N single-threaded worker processes (default: one per core)")
+    st.add_argument("--scheduler", metavar="tcp://HOST:8786", help="use the Dask scheduler at this address instead of a local cluster")
+    st.add_argument("--keep-sets", action="store_true", help="also save each cell's synergy set to DIR/sets/CELL_ID.npz")
+    st.add_argument("--retry-failed", action="store_true", help="run the cells recorded as failed again")
+    st.add_argument("--report", action="store_true", help="then write the report (as 'synergy-pin study-report DIR')")
+    _add_common(st, seed=False)
+    st.set_defaults(handler=_cmd_study)
+
+    sr = sub.add_parser(
+        "study-report",
+        help="tables (Markdown, CSV) and plots (PNG) of a study folder",
+        description="Summarize the records of a study folder into DIR/report/: one row per cell, the spread over "
+        "seeds, synergies against exploration size, the per-arm comparison, landing error against synergy "
+        "count and, for adaptation studies, Figure 6.",
+    )
+    sr.add_argument("folder", metavar="DIR", help="the --out folder of 'synergy-pin study'")
+    sr.set_defaults(handler=_cmd_study_report)
 
     inf = sub.add_parser("info", help="describe a saved synergy set", description="Print a saved set's metadata.")
     inf.add_argument("synergies", metavar="FILE.npz")

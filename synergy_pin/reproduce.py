@@ -21,7 +21,8 @@ from .synergies import SynergySet
 from .synthesis import DevelopmentSettings, Exploration, explore, map_errors, synthesize
 from .tasks import circle_targets
 
-__all__ = ["table1", "format_table1", "figures", "format_figures", "PAPER_TABLE1", "Table1"]
+__all__ = ["table1", "format_table1", "figures", "format_figures", "adaptation", "format_adaptation", "PAPER_TABLE1",
+           "Table1"]
 
 #: Orders of magnitude of the maximum errors in the paper's Table 1.
 PAPER_TABLE1: dict[str, dict[str, float]] = {
@@ -260,4 +261,134 @@ def format_table1(table: Table1) -> str:
         )
     ok = all(all(e["meets_paper"].values()) for e in (mj, rd))
     lines.append("meets or beats the paper on every entry" if ok else "DOES NOT meet the paper on every entry")
+    return "\n".join(lines)
+
+
+#: The paper's claim tested by :func:`adaptation` (Discussion).
+PAPER_ADAPTATION = (
+    "Eq. (syngDR) provides an automatic way to cope with smooth variations of the morphology of the agent. "
+    "That is, both the synergies and their dynamic responses evolve together with the body."
+)
+#: The adapted set "keeps" the nominal performance on a body when its mean held-out landing error is at most
+#: this multiple of the nominal set's on the nominal body.
+KEEPS_NOMINAL = 1.25
+
+
+def _adaptation_summary(data: dict[str, Any], target_error: float) -> dict[str, Any]:
+    """Per body family: ratios of the three sets' errors, and the factors over which the adapted set
+    keeps the nominal landing error (within ``KEEPS_NOMINAL``) and err_P below the development target."""
+    out: dict[str, Any] = {}
+    for robot, fams in data.items():
+        for fam, e in fams.items():
+            x = e["factors"]
+            i0 = x.index(1.0) if 1.0 in x else None
+            land = {k: e[k]["held_out_err_forward_ee_mean"] for k in ("unchanged", "adapted", "resynthesized")}
+            errp = {k: e[k]["grid_err_projection"] for k in ("unchanged", "adapted", "resynthesized")}
+            nominal = land["adapted"][i0] if i0 is not None else None
+            rows = []
+            for i, f in enumerate(x):
+                u, a, r = land["unchanged"][i], land["adapted"][i], land["resynthesized"][i]
+                rows.append({
+                    "factor": f,
+                    "held_out_err_forward_ee_mean": {"unchanged": u, "adapted": a, "resynthesized": r},
+                    "grid_err_projection": {k: errp[k][i] for k in errp},
+                    "n_synergies": {"nominal": e["adapted"]["n_synergies"][i],
+                                    "resynthesized": e["resynthesized"]["n_synergies"][i]},
+                    "unchanged_over_adapted": None if not (u and a) else u / a,
+                    "adapted_over_nominal": None if not (a and nominal) else a / nominal,
+                    "adapted_over_resynthesized": None if not (a and r) else a / r,
+                })
+            keeps = [w["factor"] for w in rows
+                     if w["adapted_over_nominal"] is not None and w["adapted_over_nominal"] <= KEEPS_NOMINAL]
+            meets = [w["factor"] for w in rows
+                     if w["grid_err_projection"]["adapted"] is not None
+                     and w["grid_err_projection"]["adapted"] < target_error]
+            out[f"{robot}/{fam}" if len(data) > 1 else fam] = {
+                "bodies": rows,
+                "adapted_keeps_nominal_landing_error": _span(x, keeps),
+                "adapted_err_projection_below_target": _span(x, meets),
+                "max_unchanged_over_adapted": max((w["unchanged_over_adapted"] or 0.0) for w in rows),
+            }
+    return out
+
+
+def _span(factors: list[float], ok: list[float]) -> dict[str, Any]:
+    """The contiguous range of ``factors`` around 1 that are all in ``ok``."""
+    if 1.0 not in factors:
+        return {"low": None, "high": None, "all": False}
+    i = j = factors.index(1.0)
+    while i > 0 and factors[i - 1] in ok:
+        i -= 1
+    while j < len(factors) - 1 and factors[j + 1] in ok:
+        j += 1
+    return {"low": factors[i], "high": factors[j], "all": i == 0 and j == len(factors) - 1}
+
+
+def adaptation(
+    out_dir: str | os.PathLike[str],
+    *,
+    seed: int = 0,
+    workers: int | None = None,
+    scheduler: str | None = None,
+) -> dict[str, Any]:
+    """The body-adaptation study (``studies/adaptation.toml``) and Figure 6.
+
+    Runs the study on Dask (a local cluster of ``workers``, or ``scheduler``)
+    into ``out_dir/adaptation_study/`` (records and report; a rerun resumes),
+    then writes ``fig6_adaptation.png`` and ``adaptation.json``: per body
+    family and factor, the held-out landing error and the grid err_P of the
+    nominal set unchanged, adapted (Φ' = D_new(Θ)) and re-synthesized, their
+    ratios, and the factor ranges over which the adapted set keeps the
+    nominal set's landing error. Returns that summary.
+    """
+    from .exceptions import SynergyPinError
+    from .study import bundled_study, run_study
+    from .study import figures as study_figures
+    from .study.report import adaptation_data, rows, write_report
+
+    out = ensure_dir(out_dir)
+    t0 = time.perf_counter()
+    study = bundled_study("adaptation")
+    if seed != study.cells[0].seed:
+        study = study.with_seeds([seed])
+    folder = out / "adaptation_study"
+    run = run_study(study, folder, workers=workers, scheduler=scheduler)
+    if run.failed:
+        raise SynergyPinError(f"{run.failed} cells of the adaptation study failed (first: {run.errors[0]}); "
+                              f"see {folder / 'records.jsonl'}")
+    write_report(folder)
+    data = adaptation_data(rows(run.records))
+    study_figures.fig6_adaptation(data, out / "fig6_adaptation.png")
+    cell = study.cells[0]
+    summary = {
+        "paper": PAPER_ADAPTATION,
+        "settings": {"robot": cell.robot.name, "exploration": f"{cell.kind} × {cell.n_signals}",
+                     "target_error": cell.target_error, "grid_size": cell.grid_size, "held_out": cell.held_out,
+                     "seed": seed, "keeps_nominal_within": KEEPS_NOMINAL},
+        "families": _adaptation_summary(data, cell.target_error),
+        "cells": run.total,
+        "seconds": time.perf_counter() - t0,
+    }
+    write_json(out / "adaptation.json", summary | {"data": data})
+    return summary
+
+
+def format_adaptation(summary: dict[str, Any]) -> str:
+    """Human-readable digest of :func:`adaptation`."""
+    s = summary["settings"]
+    lines = [f"Body adaptation ({s['robot']}, {s['exploration']} signals, {s['held_out']} held-out reaches); "
+             "held-out err_F at the hand, mean [m]:",
+             f"  {'body':<22}{'unchanged':>11}{'adapted':>11}{'resynth.':>11}   synergies nominal/resynth."]
+    for fam, e in summary["families"].items():
+        for w in e["bodies"]:
+            v = w["held_out_err_forward_ee_mean"]
+            fmt = lambda z: "—" if z is None else f"{z:.2e}"  # noqa: E731
+            n = w["n_synergies"]
+            label = "nominal" if w["factor"] == 1.0 else f"{fam} ×{w['factor']:g}"
+            lines.append(f"  {label:<22}{fmt(v['unchanged']):>11}{fmt(v['adapted']):>11}{fmt(v['resynthesized']):>11}"
+                         f"   {n['nominal']:g}/{n['resynthesized']:g}")
+        k, m = e["adapted_keeps_nominal_landing_error"], e["adapted_err_projection_below_target"]
+        lines.append(f"  {fam}: adapted keeps the nominal landing error (≤ {s['keeps_nominal_within']}×) for factors "
+                     f"{k['low']:g}–{k['high']:g}; its err_P stays below {s['target_error']:g} for {m['low']:g}–"
+                     f"{m['high']:g}; unchanged is up to {e['max_unchanged_over_adapted']:.1f}× worse than adapted")
     return "\n".join(lines)
