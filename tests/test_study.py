@@ -282,3 +282,52 @@ def test_report_writes_tables_and_plots(tiny_study: tuple[Path, Path]) -> None:
     seeds = (rep / "seeds.md").read_text()
     assert "| random | 2 | 0 |" in seeds and "| minimum-jerk | 2 | 0 |" in seeds
     assert "4 cells recorded: 4 finished, 0 failed." in (rep / "README.md").read_text()
+
+
+def test_study_on_an_existing_scheduler(tiny_study: tuple[Path, Path], tmp_path: Path) -> None:
+    from distributed import LocalCluster
+
+    spec, reference = tiny_study
+    half = tmp_path / "random.toml"
+    half.write_text(spec.read_text().replace('["random", "minimum-jerk"]', '"random"'))
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster:
+        proc = _cli("study", str(half), "--out", str(tmp_path / "out"), "--scheduler", cluster.scheduler_address,
+                    "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    recs = _by_cell(_records(tmp_path / "out"))
+    assert len(recs) == 2
+    # the same cells as on the embedded cluster, with the same numbers
+    ref = _by_cell(_records(reference))
+    assert all(ref[cid] == rec for cid, rec in recs.items())
+
+
+def test_an_unreachable_scheduler_is_a_clear_error() -> None:
+    from synergy_pin.study import connect
+
+    with pytest.raises(sp.InvalidInputError, match="cannot reach the Dask scheduler at 'tcp://127.0.0.1:9'"):
+        connect("tcp://127.0.0.1:9", timeout=1)
+
+
+def test_a_killed_worker_loses_and_duplicates_no_cell(tmp_path: Path) -> None:
+    from distributed import Client, LocalCluster
+
+    from synergy_pin.study import run_study
+
+    study = parse_study(TINY.replace("seeds = [0, 1]", "seeds = [0, 1, 2]"), "six.toml")
+    killed: list[int] = []
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
+            Client(cluster) as client:
+        pids = client.run(os.getpid)  # worker address -> pid (processes this test started)
+
+        def kill_the_other_worker(record: dict) -> None:
+            if not killed:  # the first cell is done; the other worker is in the middle of one
+                victim = next(pid for addr, pid in pids.items() if addr != record["run"]["worker"])
+                os.kill(victim, signal.SIGKILL)
+                killed.append(victim)
+
+        run = run_study(study, tmp_path, client=client, on_record=kill_the_other_worker)
+    assert killed
+    recs = _records(tmp_path)
+    assert run.ran == 6 and len(recs) == 6 and len({r["cell_id"] for r in recs}) == 6
+    # Dask reran the killed worker's cell elsewhere (or, had it run out of retries, it would be a failed record)
+    assert all(r["status"] == "ok" for r in recs) or any("KilledWorker" in (r["error"] or "") for r in recs)

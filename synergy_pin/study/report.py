@@ -232,8 +232,9 @@ def arms_table(rs: list[dict[str, Any]]) -> Table:
     for (robot, kind), g in _groups(rs, ("robot", "kind")):
         ok = _ok(g)
         nv = next((r["nv"] for r in g if r["nv"] is not None), None)
+        capped = bool(ok) and not any(r["converged"] for r in ok)
         data.append([robot, nv, kind, len(g), len(g) - len(ok), f"{sum(bool(r['converged']) for r in ok)}/{len(ok)}",
-                     _spread([r["n_synergies"] for r in ok], integer=True),
+                     ("≥" if capped else "") + _spread([r["n_synergies"] for r in ok], integer=True),
                      _spread([r["mean_err_projection"] for r in ok]),
                      _spread([r["held_out_err_forward_ee_mean"] for r in ok]),
                      _spread([r["seconds"] for r in ok], seconds=True)])
