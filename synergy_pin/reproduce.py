@@ -330,8 +330,9 @@ def adaptation(
     seed: int = 0,
     workers: int | None = None,
     scheduler: str | None = None,
+    study: Any = None,
 ) -> dict[str, Any]:
-    """The body-adaptation study (``studies/adaptation.toml``) and Figure 6.
+    """The body-adaptation study (``studies/adaptation.toml``, or ``study``) and Figure 6.
 
     Runs the study on Dask (a local cluster of ``workers``, or ``scheduler``)
     into ``out_dir/adaptation_study/`` (records and report; a rerun resumes),
@@ -348,7 +349,7 @@ def adaptation(
 
     out = ensure_dir(out_dir)
     t0 = time.perf_counter()
-    study = bundled_study("adaptation")
+    study = study if study is not None else bundled_study("adaptation")
     if seed != study.cells[0].seed:
         study = study.with_seeds([seed])
     folder = out / "adaptation_study"

@@ -331,3 +331,26 @@ def test_a_killed_worker_loses_and_duplicates_no_cell(tmp_path: Path) -> None:
     assert run.ran == 6 and len(recs) == 6 and len({r["cell_id"] for r in recs}) == 6
     # Dask reran the killed worker's cell elsewhere (or, had it run out of retries, it would be a failed record)
     assert all(r["status"] == "ok" for r in recs) or any("KilledWorker" in (r["error"] or "") for r in recs)
+
+
+def test_reproduce_adaptation_writes_figure_6_and_its_numbers(tmp_path: Path) -> None:
+    from synergy_pin.reproduce import adaptation, format_adaptation
+    from synergy_pin.study import bundled_study
+
+    shipped = bundled_study("adaptation")
+    assert shipped.compare_adaptation and len(shipped.cells) == 17
+    assert {c.body.family for c in shipped.cells} == {"nominal", "forearm_mass", "forearm_length",
+                                                       "upper_arm_length", "growth"}
+    small = parse_study(TINY.replace("seeds = [0, 1]", "seeds = [0]").replace('["random", "minimum-jerk"]', '"random"')
+                        + '[bodies.forearm_mass]\nlinks = ["forearm"]\nmass = 1\nfactors = [0.5, 2.0]\n'
+                        + "[adaptation]\ncompare = true\n", "small.toml")
+    summary = adaptation(tmp_path, workers=2, study=small)
+    data = (tmp_path / "fig6_adaptation.png").read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+    saved = json.loads((tmp_path / "adaptation.json").read_text())
+    fam = saved["families"]["forearm_mass"]
+    assert [w["factor"] for w in fam["bodies"]] == [0.5, 1.0, 2.0]
+    assert fam["max_unchanged_over_adapted"] > 3
+    assert saved["data"]["planar_arm_2dof"]["forearm_mass"]["factors"] == [0.5, 1.0, 2.0]
+    assert (tmp_path / "adaptation_study" / "report" / "adaptation.md").is_file()
+    assert "forearm_mass ×2" in format_adaptation(summary)
