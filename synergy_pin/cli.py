@@ -292,7 +292,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
     if args.workers is not None and args.scheduler:
         raise InvalidInputError("give --workers (a local cluster) or --scheduler (an existing one), not both")
     study = load_study(args.study)
-    where = args.scheduler or f"a local cluster of {args.workers or 'one worker per core'}"
+    where = args.scheduler or ("a local cluster of " + (f"{args.workers} workers" if args.workers
+                                                         else "one worker per core"))
     progress.status(f"study '{study.name}': {len(study.cells)} cells on {where}; records in {args.out}")
     run = run_study(study, args.out, workers=args.workers, scheduler=args.scheduler, keep_sets=args.keep_sets,
                     retry_failed=args.retry_failed)

@@ -184,7 +184,8 @@ def _run(client: Any, todo: list[Cell], store: RecordStore, folder: Path, keep_s
                 res: CellResult = fut.result()
                 record = res.record
             except (Exception, asyncio.CancelledError) as exc:  # KilledWorker, a lost dependency, ...
-                res, record = CellResult(_failed(cell, exc)), _failed(cell, exc)
+                record = _failed(cell, exc)
+                res = CellResult(record)
             if res.set_bytes is not None:
                 sets = ensure_dir(folder / "sets")
                 with atomic_path(sets / f"{cell.id}.npz", suffix=".npz") as tmp:
