@@ -74,3 +74,11 @@ class SynergyPinWarning(RuntimeWarning):
     singularity or a joint limit, an inertia that breaks the triangle inequality, friction that
     is ignored, held-out reaches that miss. The message says what to change; the command line
     prints it as one line ``synergy-pin: warning: ...``."""
+
+
+class StudySpecError(InvalidInputError):
+    """A study file (TOML) is malformed or has a bad value.
+
+    Attributes: ``path`` (the file) and ``key`` (the dotted key, e.g.
+    ``exploration.n_signals``; empty for a syntax error).
+    """
