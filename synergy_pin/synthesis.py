@@ -425,7 +425,8 @@ def develop(
     the target with fewer synergies: starting one below the greedy count, as
     long as the optimised set still meets the target on the whole grid. If the
     greedy placement missed the target, its final proto-tasks are optimised to
-    lower the error instead. The result is never worse than the greedy one.
+    lower the error instead. The result is never worse than the greedy one. The
+    optimisation spends at most 30 objective evaluations per greedy step.
     """
     tol = positive("target error", target_error)
     cap = count("max synergies", max_synergies, 1)
@@ -500,10 +501,13 @@ def _optimize_protos(
     greedy = steps[-1]
     best_set = sets[-1]
     out: list[tuple[DevelopmentStep, ProtoOptimization]] = []
+    # The whole optimisation may spend 30 objective evaluations per greedy step (each on a quarter of
+    # the grid): about 7.5 times the greedy placement's cost, within issue 11's 10x.
+    budget = 30 * len(steps)
     converged = greedy.mean_error < tol
     # Counts to try: below the greedy count while the target holds, or the greedy count itself.
     counts = [greedy.n_synergies - 1] if converged else [greedy.n_synergies]
-    while counts:
+    while counts and budget > 0:
         P = counts.pop()
         base = next(s for s in steps if s.n_synergies == P)  # the greedy placement's first P proto-tasks
         start = (base.proto_hand if how == "hand" else base.proto_tasks)
@@ -526,7 +530,8 @@ def _optimize_protos(
         t0 = _time.perf_counter()
         z0 = (x0 - np.tile(lo, P)) / scale
         res = minimize(f, z0, method="L-BFGS-B", bounds=[(0.0, 1.0)] * z0.size,
-                       options={"maxfun": 15 * (z0.size + 1), "eps": 1e-4})
+                       options={"maxfun": min(15 * (z0.size + 1), budget), "eps": 1e-4})
+        budget -= evals[0]
         after = unpack(res.x)
         cand = whole.reduced(after)
         errs = whole.errors(cand)
