@@ -28,6 +28,7 @@ from .exceptions import InvalidInputError
 from .robot import Robot
 from .signals import Signals
 from .solver import Evaluation, Interpolation, ReachSolver, Solution, SolveOptions
+from .solver.hand import CRITERIA
 from .solver.reach import Actuation, check_projection
 from .tasks import HandReach, JointReach, Task
 from .tonic import check_tonic, tonic_torque
@@ -194,6 +195,9 @@ class SynergySet:
         if "solver" in self.__dict__:
             shared = copy.copy(self.__dict__["solver"])
             shared.hand_mode = _hand_mode(new.info)
+            dev = new.info.get("development")
+            crit = dev.get("criterion", shared.criterion) if isinstance(dev, dict) else shared.criterion
+            shared.criterion = crit if crit in CRITERIA else "norm"
             new.__dict__["solver"] = shared
         return new
 
@@ -227,8 +231,10 @@ class SynergySet:
         Hand targets on ``mode="auto"`` are solved the way the set was developed
         (``info["development"]["mode"]``), else by the arm's redundancy.
         """
+        dev = self.info.get("development")
+        criterion = dev.get("criterion", "norm") if isinstance(dev, dict) else "norm"
         return ReachSolver(self.robot, self.phi, self.theta, self.q0, self.duration, hand_mode=_hand_mode(self.info),
-                           tonic=self.tonic, projection=self.projection)
+                           tonic=self.tonic, projection=self.projection, criterion=str(criterion))
 
     # ------------------------------------------------------------------ solving
     def solve(
@@ -241,7 +247,7 @@ class SynergySet:
         refine: bool = False,
         joint_limits: bool = True,
         torque_limits: bool = True,
-        criterion: str = "norm",
+        criterion: str = "auto",
         options: SolveOptions | None = None,
         model: str = "dynamics",
         learned_map: Any = None,
@@ -292,7 +298,7 @@ class SynergySet:
         refine: bool = False,
         joint_limits: bool = True,
         torque_limits: bool = True,
-        criterion: str = "norm",
+        criterion: str = "auto",
         options: SolveOptions | None = None,
         model: str = "dynamics",
         learned_map: Any = None,

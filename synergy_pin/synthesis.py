@@ -32,6 +32,7 @@ from .kinematics import ee_positions, inverse_kinematics, sample_workspace
 from .robot import Robot
 from .signals import Signals
 from .solver import Evaluation, ReachBatch, SolveOptions
+from .solver.hand import CRITERIA
 from .synergies import SynergySet
 from .tasks import HandReach
 from .trajectory import Trajectory
@@ -174,6 +175,7 @@ def reduce(
     *,
     hand_targets: NDArray[np.float64] | None = None,
     info: dict[str, Any] | None = None,
+    criterion: str = "norm",
 ) -> SynergySet:
     """The reduced set for P proto-tasks: joint targets ``proto_targets`` (P, nv) [rad | m],
     or hand targets ``hand_targets`` (P, 3) [m] solved in hand space. P synergies.
@@ -189,7 +191,7 @@ def reduce(
     if hand_targets is not None:
         hand = np.atleast_2d(np.asarray(hand_targets, dtype=float))
         batch = full.solver.batch(full.solver.goals([HandReach(p, mode="hand") for p in hand]))
-        tr = full.solver.interpolate(batch, _EVALUATE).trajectory
+        tr = full.solver.interpolate(batch, dataclasses.replace(_EVALUATE, criterion=criterion)).trajectory
         meta["proto_tasks"] = tr.q[:, -1].tolist()
         meta["proto_tasks_hand"] = hand.tolist()
     else:
@@ -258,6 +260,7 @@ class Development:
     forward_error_map: NDArray[np.float64] | None = None
     torque_scale: float | None = None
     relative_target: float | None = None
+    criterion: str = "norm"  # how hand-space solves chose among redundant solutions
 
     @property
     def converged(self) -> bool:
@@ -294,6 +297,7 @@ class Development:
             "max_err_projection": self.final_step.max_error,
             "history_mean": [s.mean_error for s in self.steps],
             "objective": self.objective,
+            "criterion": self.criterion,
             "optimizations": [o.record() for o in self.optimizations],
             "grid_requested": self.grid.requested,
             "grid_dropped": dict(self.grid.dropped),
@@ -357,18 +361,23 @@ class ProtoOptimization:
 class _Grid:
     """The development grid as the objective sees it: per-target errors of a reduced set."""
 
-    def __init__(self, full: SynergySet, g: WorkspaceGrid, how: str, objective: str, idx: NDArray[np.intp] | None = None) -> None:
-        self.full, self.how, self.objective = full, how, objective
+    def __init__(
+        self, full: SynergySet, g: WorkspaceGrid, how: str, objective: str, idx: NDArray[np.intp] | None = None,
+        criterion: str = "norm",
+    ) -> None:
+        self.full, self.how, self.objective, self.criterion = full, how, objective, criterion
         self.idx = np.arange(g.size) if idx is None else idx
         self.targets = (g.p if how == "hand" else g.q)[self.idx]
-        self.options = SolveOptions(verify=objective == "landing", best_fit=True)
+        self.options = SolveOptions(verify=objective == "landing", best_fit=True, criterion=criterion)
         if how == "hand":
             self.batch = full.solver.batch(full.solver.goals([HandReach(p, mode="hand") for p in self.targets]))
         else:
             self.batch = full.solver.joint_batch(self.targets)
 
     def reduced(self, protos: NDArray[np.float64]) -> SynergySet:
-        return reduce(full=self.full, **({"hand_targets": protos} if self.how == "hand" else {"proto_targets": protos}))
+        if self.how == "hand":
+            return reduce(self.full, hand_targets=protos, criterion=self.criterion)
+        return reduce(self.full, protos)
 
     def errors(self, syn: SynergySet) -> NDArray[np.float64]:
         ev = syn.solver.evaluate_batch(self.batch, self.options)
@@ -393,6 +402,7 @@ def develop(
     mode: str = "auto",
     objective: str = "projection",
     optimize: bool = False,
+    criterion: str = "norm",
     on_step: Callable[[DevelopmentStep], None] | None = None,
     relative: bool = False,
     scale: float | None = None,
@@ -446,7 +456,9 @@ def develop(
     chosen = list(rng.choice(g.size, size=min(n_initial, cap, g.size), replace=False))
     steps: list[DevelopmentStep] = []
     added: int | None = None
-    whole = _Grid(full, g, how, objective)
+    if criterion not in CRITERIA:
+        raise InvalidInputError(f"criterion {criterion!r} is unknown; choose one of {', '.join(CRITERIA)}")
+    whole = _Grid(full, g, how, objective, criterion=criterion)
     sets: list[SynergySet] = []
     while True:
         protos = (g.p if how == "hand" else g.q)[chosen]
@@ -466,7 +478,7 @@ def develop(
         chosen.append(added)
     optimizations: list[ProtoOptimization] = []
     if optimize:
-        reduced, extra = _optimize_protos(full, g, how, objective, tol, steps, sets, seed)
+        reduced, extra = _optimize_protos(full, g, how, objective, tol, steps, sets, seed, criterion)
         for opt_step, opt in extra:
             steps.append(opt_step)
             optimizations.append(opt)
@@ -474,13 +486,14 @@ def develop(
                 on_step(opt_step)
     final = len(steps) - 1 if not optimizations else _best_step(steps, reduced, optimizations)
     dev = Development(reduced, g, tuple(steps), tol, cap, int(seed), how, objective=objective,
-                      optimizations=tuple(optimizations), final=final, torque_scale=scale, relative_target=rel)
+                      optimizations=tuple(optimizations), final=final, torque_scale=scale, relative_target=rel,
+                      criterion=criterion)
     return dataclasses.replace(dev, synergies=reduced.with_info(development=dev.record()))
 
 
 def _optimize_protos(
     full: SynergySet, g: WorkspaceGrid, how: str, objective: str, tol: float,
-    steps: list[DevelopmentStep], sets: list[SynergySet], seed: int,
+    steps: list[DevelopmentStep], sets: list[SynergySet], seed: int, criterion: str = "norm",
 ) -> tuple[SynergySet, list[tuple[DevelopmentStep, ProtoOptimization]]]:
     """Continuous optimisation of the greedy proto-tasks (see :func:`develop`)."""
     import time as _time
@@ -489,8 +502,8 @@ def _optimize_protos(
 
     rng = np.random.default_rng(seed + 17)
     sub = np.sort(rng.choice(g.size, size=max(2, g.size // 4), replace=False))
-    part = _Grid(full, g, how, objective, sub)
-    whole = _Grid(full, g, how, objective)
+    part = _Grid(full, g, how, objective, sub, criterion)
+    whole = _Grid(full, g, how, objective, criterion=criterion)
     if how == "hand":
         axes = list(full.robot.task_axes)
         lo = g.p[:, axes].min(axis=0)

@@ -71,7 +71,7 @@ class SolveOptions:
     - ``refine``: correct β until the simulated reach lands (implies ``verify``),
       to ``refine_tol`` [m or rad] in at most ``refine_max_iter`` steps;
     - ``criterion``: how hand-space solves choose among redundant solutions (see
-      :data:`~synergy_pin.solver.hand.CRITERIA`);
+      :data:`~synergy_pin.solver.hand.CRITERIA`); ``"auto"``: the one the set was developed with;
     - ``best_fit``: when a plan cannot meet its conditions within the joint limits,
       use the plan inside them that meets them best (its err_I says by how much)
       instead of raising :class:`~synergy_pin.exceptions.JointLimitError`
@@ -84,12 +84,12 @@ class SolveOptions:
     refine: bool = False
     refine_tol: float = DEFAULT_TOL
     refine_max_iter: int = 10
-    criterion: str = "norm"
+    criterion: str = "auto"
     best_fit: bool = False
 
     def __post_init__(self) -> None:
-        if self.criterion not in CRITERIA:
-            raise InvalidInputError(f"criterion {self.criterion!r} is unknown; choose one of {', '.join(CRITERIA)}")
+        if self.criterion not in CRITERIA + ("auto",):
+            raise InvalidInputError(f"criterion {self.criterion!r} is unknown; choose one of {', '.join(CRITERIA)} or auto")
         if not (self.refine_tol > 0 and np.isfinite(self.refine_tol)):
             raise InvalidInputError(f"refine_tol must be a finite number > 0, got {self.refine_tol!r}")
         if isinstance(self.refine_max_iter, bool) or int(self.refine_max_iter) != self.refine_max_iter or self.refine_max_iter < 1:
@@ -189,6 +189,7 @@ class ReachSolver:
         hand_mode: str = "auto",
         tonic: str = "none",
         projection: str = "l2",
+        criterion: str = "norm",
     ) -> None:
         self.robot, self.phi, self.theta, self.q0, self.duration = robot, phi, theta, q0, duration
         #: How ``HandReach(mode="auto")`` tasks are solved with this set: as it was developed.
@@ -197,6 +198,8 @@ class ReachSolver:
         self.tonic = check_tonic(tonic)
         #: The projection's metric: "l2" (the paper) or "inertia" (M(q0)⁻¹, see :data:`PROJECTIONS`).
         self.projection = check_projection(projection)
+        #: The hand-space criterion the set was developed with: what ``SolveOptions(criterion="auto")`` uses.
+        self.criterion = criterion if criterion in CRITERIA else "norm"
         self._interpolators: dict[tuple[Row, ...], Interpolator] = {}
         self._metrics: dict[str, NDArray[np.float64] | None] = {}
         self._rest: dict[tuple[Row, ...], NDArray[np.float64]] = {}
@@ -237,6 +240,9 @@ class ReachSolver:
         return torque_bounds(self.phi, self.weights, lim, self.theta.t, self.metric_matrix)
 
     def metric(self, criterion: str) -> NDArray[np.float64] | None:
+        """W of a hand-space criterion (``"auto"``: the set's own, see ``self.criterion``)."""
+        if criterion == "auto":
+            criterion = self.criterion
         if criterion not in self._metrics:
             self._metrics[criterion] = hand_metric(criterion, self.theta.q, self.q0, self.phi, self.weights)
         return self._metrics[criterion]
