@@ -54,6 +54,14 @@ class SynergyFileError(SynergyPinError):
     """A synergy file is missing, truncated, corrupt or of an unknown format."""
 
 
+class OutputError(SynergyPinError, OSError):
+    """An output cannot be written: the target is a folder or a device, it is also one of the inputs,
+    its folder is missing or read-only, or the disk is full. The earlier file, if any, is left as it was.
+
+    Also an :class:`OSError`, so ``except OSError`` around a save keeps working.
+    """
+
+
 class FingerprintMismatchError(SynergyPinError):
     """A synergy set was built for a body whose dynamics differ from the given robot."""
 

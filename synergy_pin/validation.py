@@ -1,8 +1,15 @@
-"""Boundary checks shared by the public API: shapes, finiteness, ranges."""
+"""Boundary checks shared by the public API: shapes, finiteness, ranges, seeds, memory.
+
+Each check raises :class:`~synergy_pin.exceptions.InvalidInputError` naming the
+argument, never a bare ``ValueError``/``TypeError``/``OverflowError`` from
+deeper down.
+"""
 
 from __future__ import annotations
 
-from typing import Sequence
+import numbers
+import os
+from typing import Any, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -24,8 +31,16 @@ def as_float_array(
     non-numeric value, or NaN/inf entries.
     """
     try:
-        arr = np.ascontiguousarray(value, dtype=np.float64)
+        raw = value if isinstance(value, np.ndarray) else np.asarray(value)
     except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be a numeric array ({exc})") from None
+    if raw.dtype.kind == "c":
+        raise InvalidInputError(f"{name} holds complex numbers; give real values (they are not truncated silently)")
+    if raw.dtype.kind in "USVMm":
+        raise InvalidInputError(f"{name} must be numbers, got {raw.dtype.name} data ({_short(value)})")
+    try:
+        arr = np.ascontiguousarray(raw, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError) as exc:
         raise InvalidInputError(f"{name} must be a numeric array ({exc})") from None
     expected = "(" + ", ".join("any" if s is None else str(s) for s in shape) + ")"
     if arr.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, arr.shape)):
@@ -42,6 +57,16 @@ def as_float_array(
     return arr
 
 
+def as_float_batch(name: str, value: ArrayLike, last: int, *, hint: str = "") -> NDArray[np.float64]:
+    """As :func:`as_float_array` for a batch (..., ``last``): any leading axes, at least one axis."""
+    try:
+        raw = value if isinstance(value, np.ndarray) else np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be a numeric array ({exc})") from None
+    shape: tuple[int | None, ...] = (None,) * max(raw.ndim - 1, 0) + (last,)
+    return as_float_array(name, raw, shape, hint=hint)
+
+
 def positive(name: str, value: float) -> float:
     """Return ``value`` as a float, raising unless it is finite and > 0."""
     try:
@@ -53,10 +78,89 @@ def positive(name: str, value: float) -> float:
     return v
 
 
-def count(name: str, value: int, minimum: int) -> int:
-    """Return ``value`` as an int, raising unless it is an integer >= ``minimum``."""
-    if isinstance(value, bool) or int(value) != value:
-        raise InvalidInputError(f"{name} must be an integer, got {value!r}")
-    if int(value) < minimum:
-        raise InvalidInputError(f"{name} must be at least {minimum}, got {value}")
-    return int(value)
+def count(name: str, value: Any, minimum: int, maximum: int | None = None) -> int:
+    """Return ``value`` as an int, raising unless it is an integer in [``minimum``, ``maximum``].
+
+    Integral floats (``1e3``) are accepted; booleans, text, NaN and inf are not.
+    """
+    n = _integer(name, value)
+    if n < minimum:
+        raise InvalidInputError(f"{name} must be at least {minimum}, got {n}")
+    if maximum is not None and n > maximum:
+        raise InvalidInputError(f"{name} must be at most {maximum}, got {n}")
+    return n
+
+
+def seed(value: Any, name: str = "seed") -> int:
+    """A seed for :func:`numpy.random.default_rng`: a non-negative integer."""
+    n = _integer(name, value, what="a non-negative integer")
+    if n < 0:
+        raise InvalidInputError(f"{name} must be a non-negative integer, got {n}")
+    return n
+
+
+def _integer(name: str, value: Any, what: str = "an integer") -> int:
+    if isinstance(value, (bool, np.bool_)):
+        raise InvalidInputError(f"{name} must be {what}, got {value!r}")
+    if isinstance(value, numbers.Integral):
+        return int(value)
+    if isinstance(value, numbers.Real):
+        v = float(value)
+        if v == v and v not in (float("inf"), float("-inf")) and v.is_integer():
+            return int(v)
+    raise InvalidInputError(f"{name} must be {what}, got {_short(value)}")
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+# ------------------------------------------------------------------- memory
+#: Environment variable that overrides :func:`memory_cap` (bytes, or with a K/M/G/T suffix).
+MEMORY_CAP_ENV = "SYNERGY_PIN_MEMORY_CAP"
+
+
+def physical_memory() -> int | None:
+    """This machine's physical memory [bytes], from ``os.sysconf`` (``None`` where unknown)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):  # pragma: no cover - not POSIX
+        return None
+
+
+def memory_cap() -> int:
+    """The most memory [bytes] one computation may plan to use: half the physical memory.
+
+    ``$SYNERGY_PIN_MEMORY_CAP`` overrides it (``"8G"``, ``"512M"``, bytes). Where
+    the physical memory is unknown the cap is 8 GiB.
+    """
+    env = os.environ.get(MEMORY_CAP_ENV, "").strip()
+    if env:
+        units = {"k": 2**10, "m": 2**20, "g": 2**30, "t": 2**40}
+        scale = units.get(env[-1].lower(), 1)
+        try:
+            return int(float(env[:-1] if scale > 1 else env) * scale)
+        except ValueError:
+            raise InvalidInputError(f"${MEMORY_CAP_ENV} must be a size such as 8G or 512M, got {env!r}") from None
+    phys = physical_memory()
+    return phys // 2 if phys else 8 * 2**30
+
+
+def check_memory(what: str, nbytes: float, hint: str) -> None:
+    """Refuse, before allocating anything, work whose estimated memory ``nbytes`` exceeds :func:`memory_cap`."""
+    cap = memory_cap()
+    if nbytes > cap:
+        raise InvalidInputError(
+            f"{what} would need about {format_bytes(nbytes)} of memory, more than the {format_bytes(cap)} "
+            f"synergy-pin allows itself (half the physical memory, or ${MEMORY_CAP_ENV}); {hint}"
+        )
+
+
+def format_bytes(n: float) -> str:
+    """``1536`` -> ``"1.5 KiB"``."""
+    for unit in ("bytes", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if n < 1024 or unit == "PiB":
+            return f"{n:.0f} {unit}" if unit == "bytes" else f"{n:.1f} {unit}"
+        n /= 1024
+    raise AssertionError  # pragma: no cover
