@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from ..exceptions import InvalidInputError
+from ..exceptions import InvalidInputError, RobotLoadError
 from ..threads import limit_blas_threads
 from ..limits import LIMIT_TOLERANCE, JointLimits, TorqueLimits
 from ..validation import as_float_array, count
@@ -126,10 +126,13 @@ class Robot:
         card = src.card() or ModelCard()
         built = loading.build_model(src)
         loading.reject_floating_base(built.model, src.name)
+        if isinstance(locked_joints, (str, bytes)):
+            raise RobotLoadError(f"locked_joints must be a list of joint names, not the string {locked_joints!r:.60}")
         lock = list(card.lock or ()) if locked_joints is None else list(locked_joints)
         if lock:
             built = loading.lock_joints(built, lock, src.name)
         model = built.model
+        loading.check_movable(model, src.name, lock)
         loading.check_joint_types(model, src.name)
         chart = JointChart.of(model)
         ee = loading.choose_end_effector(model, end_effector if end_effector is not None else card.end_effector, src.name)

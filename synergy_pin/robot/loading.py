@@ -20,8 +20,10 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ..exceptions import RobotLoadError, UnsupportedJointError
+from ..fileio import check_input_file
 from .cards import ModelCard, read_card
 from .chart import JointChart, is_continuous_joint
+from .urdf_check import check_urdf
 
 __all__ = [
     "MODELS_DIR",
@@ -33,6 +35,7 @@ __all__ = [
     "build_model",
     "lock_joints",
     "check_joint_types",
+    "check_movable",
     "choose_end_effector",
     "frame_index",
     "joint_limits",
@@ -95,15 +98,23 @@ def resolve_source(source: str | os.PathLike[str]) -> RobotSource:
     URDF file; else a bundled model name; else an example-robot-data name
     (checked when it is loaded).
     """
+    if not isinstance(source, (str, os.PathLike)):
+        raise RobotLoadError(
+            f"a robot is named by a URDF path, a bundled model or an example-robot-data name, "
+            f"got {type(source).__name__} {source!r:.60}"
+        )
     src = os.fspath(source)
+    if not isinstance(src, str) or not src.strip() or "\0" in src:
+        raise RobotLoadError(f"robot source {src!r:.60} is not a file path or a model name")
     path = Path(src)
     if _names_a_file(src) or path.is_file():
-        if not path.is_file():
+        if not path.exists():
             raise RobotLoadError(
                 f"URDF file '{src}' does not exist; give a path to a .urdf file, "
                 f"a bundled model ({', '.join(bundled_models())}) or an "
                 "example-robot-data name such as 'ur5'"
             )
+        check_input_file(path, "URDF file", error=RobotLoadError)
         resolved = str(path.resolve())
         return RobotSource("file", src, resolved, resolved)
     if src in bundled_models():
@@ -128,6 +139,7 @@ def build_model(source: RobotSource) -> BuiltModel:
         return _load_erd(source.name)
     assert source.urdf_path is not None
     urdf = Path(source.urdf_path)
+    check_urdf(urdf)  # Pinocchio's parser crashes the process on a kinematic loop
     if source.kind == "file":
         dirs = (str(urdf.parent), str(urdf.parent.parent))
     else:
@@ -164,8 +176,9 @@ def _load_erd(name: str) -> BuiltModel:
         raise RobotLoadError("example-robot-data is not installed; pip install example-robot-data") from None
     if name not in robots_loader.ROBOTS:
         arms = sorted(p.stem for p in CARDS_DIR.glob("*.json") if p.stem not in bundled_models())
+        here = f" ('{name}' here is a folder, not a URDF file)" if os.path.isdir(name) else ""
         raise RobotLoadError(
-            f"unknown robot '{name}': not a file, not a bundled model "
+            f"unknown robot '{name}'{here}: not a file, not a bundled model "
             f"({', '.join(bundled_models())}) and not an example-robot-data name "
             f"(arms include {', '.join(arms)})"
         )
@@ -186,11 +199,28 @@ _FLOATING = ("FreeFlyer", "Planar")
 def reject_floating_base(model: pin.Model, src: str) -> None:
     for j in range(1, model.njoints):
         short = model.joints[j].shortname()
-        if any(k in short for k in _FLOATING):
+        if "FreeFlyer" in short:
             raise UnsupportedJointError(
                 f"'{src}' has a floating base (joint '{model.names[j]}' is {short}); "
                 "synergy-pin needs a fixed-base arm: remove the floating root joint"
             )
+        if "Planar" in short:
+            raise UnsupportedJointError(
+                f"joint '{model.names[j]}' of '{src}' is a planar joint ({short}: x, y and a rotation in one joint); "
+                "synergy-pin supports only revolute, continuous and prismatic joints: replace it by two prismatic "
+                "joints and a revolute one, or lock it"
+            )
+
+
+def check_movable(model: pin.Model, src: str, locked: Sequence[str]) -> None:
+    """Refuse a model with nothing to move: no joints at all, or every joint locked."""
+    if model.nv > 0:
+        return
+    if locked:
+        raise RobotLoadError(
+            f"every joint of '{src}' is locked ({', '.join(locked)}); leave at least one joint free"
+        )
+    raise RobotLoadError(f"'{src}' has no movable joints (only fixed ones); synergy-pin needs an arm with joints")
 
 
 def check_joint_types(model: pin.Model, src: str) -> None:
