@@ -17,22 +17,24 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import math
 import os
-import zipfile
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .exceptions import FingerprintMismatchError, RobotLoadError, SynergyFileError
+from .exceptions import FingerprintMismatchError, InvalidInputError, RobotLoadError, SynergyFileError
 from .fileio import atomic_path, check_writable, to_jsonable
+from .npyio import read_npz
 from .robot import Robot
 from .solver import Solution
 from .synergies import SynergySet
 from .trajectory import Trajectory
 
-__all__ = ["save", "load", "read_metadata", "save_solutions", "FORMAT", "FORMAT_VERSION"]
+__all__ = ["save", "load", "read", "read_metadata", "save_solutions", "StoredSet", "FORMAT", "FORMAT_VERSION"]
 
 FORMAT = "synergy-pin synergy set"
 FORMAT_VERSION = 1
@@ -57,7 +59,15 @@ def save(syn: SynergySet, path: str | os.PathLike[str]) -> Path:
     """Write ``syn`` to ``path`` (``.npz``), atomically. Returns the path."""
     from . import __version__
 
+    if not isinstance(syn, SynergySet):
+        raise InvalidInputError(f"save() writes a SynergySet, got {type(syn).__name__}")
     target = check_writable(path)
+    if syn.n_synergies < 1:  # what load would refuse is never written
+        raise InvalidInputError("cannot save a set without synergies")
+    for name, a in (("phi", syn.phi), ("theta", syn.theta.q), ("theta velocities", syn.theta.v),
+                    ("theta accelerations", syn.theta.a), ("q0", syn.q0)):
+        if not np.all(np.isfinite(a)):
+            raise InvalidInputError(f"cannot save this set: its {name} holds NaN or inf")
     meta = {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
@@ -77,10 +87,17 @@ def save(syn: SynergySet, path: str | os.PathLike[str]) -> Path:
         "theta_a": syn.theta.a,
         "t": syn.t,
         "q0": syn.q0,
-        "metadata": np.array(json.dumps(to_jsonable(meta))),
+        "metadata": np.array(_metadata_json(meta)),
     }
     _write_npz(target, arrays)
     return target
+
+
+def _metadata_json(meta: dict[str, Any]) -> str:
+    try:
+        return json.dumps(to_jsonable(meta))
+    except (TypeError, ValueError, RecursionError) as exc:
+        raise InvalidInputError(f"cannot save this set: its info is not plain JSON data ({exc})") from None
 
 
 def _write_npz(target: Path, arrays: dict[str, Any]) -> None:
@@ -128,62 +145,219 @@ def save_solutions(path: str | os.PathLike[str], solutions: Sequence[Solution]) 
     return target
 
 
-def _read(path: Path) -> tuple[dict[str, NDArray[np.float64]], dict[str, Any]]:
-    if not path.is_file():
-        raise SynergyFileError(f"synergy file '{path}' does not exist")
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            names = set(npz.files)
-            missing = [k for k in (*_ARRAYS, "metadata") if k not in names]
-            if missing:
-                raise SynergyFileError(
-                    f"'{path}' is not a synergy-pin synergy file (missing {', '.join(missing)})"
-                )
-            arrays = {k: np.asarray(npz[k]) for k in _ARRAYS}
-            meta_raw = str(npz["metadata"][()])
-    except SynergyFileError:
-        raise
-    except (zipfile.BadZipFile, EOFError, ValueError, OSError, KeyError) as exc:
-        raise SynergyFileError(
-            f"'{path}' is corrupt or truncated ({type(exc).__name__}: {exc}); write it again with "
-            "'synergy-pin synthesize'"
-        ) from None
-    try:
-        meta = json.loads(meta_raw)
-    except json.JSONDecodeError as exc:
-        raise SynergyFileError(f"'{path}' has unreadable metadata ({exc})") from None
-    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-        raise SynergyFileError(f"'{path}' is not a synergy-pin synergy file")
-    if meta.get("format_version") != FORMAT_VERSION:
-        raise SynergyFileError(
-            f"'{path}' has format version {meta.get('format_version')}; this synergy-pin reads version {FORMAT_VERSION}"
-        )
-    return arrays, meta
+# ------------------------------------------------------------------ reading
+#: The largest metadata member read [bytes] (a real set's metadata is a few KiB).
+MAX_METADATA_BYTES = 16 * 2**20
+#: The deepest nesting of lists and mappings accepted in the metadata.
+MAX_METADATA_DEPTH = 32
+
+
+@dataclass(frozen=True)
+class StoredSet:
+    """A synergy file as read and validated: ``arrays`` (float64, shapes checked) and ``metadata``.
+
+    The counts (``n_synergies``, ``n_steps``, ``nv``) and ``duration`` come from the arrays;
+    the metadata was checked to agree with them.
+    """
+
+    path: Path
+    arrays: dict[str, NDArray[np.float64]]
+    metadata: dict[str, Any]
+
+    @property
+    def n_synergies(self) -> int:
+        return int(self.arrays["phi"].shape[0])
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.arrays["phi"].shape[1] - 1)
+
+    @property
+    def nv(self) -> int:
+        return int(self.arrays["phi"].shape[2])
+
+    @property
+    def duration(self) -> float:
+        return float(self.arrays["t"][-1])
+
+
+def read(path: str | os.PathLike[str]) -> StoredSet:
+    """Read and validate a synergy file without loading its robot.
+
+    Every check of the format happens here, at the boundary: the archive
+    (sizes capped before reading, no pickles; see :mod:`synergy_pin.npyio`),
+    the arrays (shapes, float64, finite, the time grid) and the metadata
+    (types of every field :func:`load` and ``synergy-pin info`` use, and
+    agreement with the arrays). Raises :class:`SynergyFileError`.
+    """
+    p = Path(path)
+    raw = read_npz(p, (*_ARRAYS, "metadata"), what="synergy file", error=SynergyFileError,
+                   caps={"metadata": MAX_METADATA_BYTES})
+    meta = _parse_metadata(p, raw.pop("metadata"))
+    arrays = _check_arrays(p, raw)
+    _check_metadata(p, meta, arrays)
+    return StoredSet(p, arrays, meta)
 
 
 def read_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """The JSON metadata of a saved set (validated)."""
-    return _read(Path(path))[1]
+    """The JSON metadata of a saved set, validated together with the arrays (see :func:`read`)."""
+    return read(path).metadata
 
 
-def _validate(path: Path, arrays: dict[str, NDArray[np.float64]], meta: dict[str, Any]) -> None:
-    phi = arrays["phi"]
-    if phi.ndim != 3 or phi.shape[0] < 1 or phi.shape[1] < 3:
-        raise SynergyFileError(f"'{path}': phi has shape {phi.shape}, expected (K >= 1, N+1 >= 3, nv)")
-    for k in ("theta_q", "theta_v", "theta_a"):
-        if arrays[k].shape != phi.shape:
-            raise SynergyFileError(f"'{path}': {k} has shape {arrays[k].shape}, expected {phi.shape} like phi")
-    if arrays["t"].shape != (phi.shape[1],):
-        raise SynergyFileError(f"'{path}': t has shape {arrays['t'].shape}, expected ({phi.shape[1]},)")
-    if arrays["q0"].shape != (phi.shape[2],):
-        raise SynergyFileError(f"'{path}': q0 has shape {arrays['q0'].shape}, expected ({phi.shape[2]},)")
+def _bad(p: Path, what: str) -> SynergyFileError:
+    return SynergyFileError(f"'{p}': {what}; the file is damaged or was not written by synergy-pin")
+
+
+def _parse_metadata(p: Path, raw: NDArray[Any]) -> dict[str, Any]:
+    if raw.dtype.kind != "U" or raw.ndim != 0:
+        raise _bad(p, f"the metadata member is a {raw.dtype} array of shape {raw.shape}, not one JSON string")
+    try:
+        meta = json.loads(str(raw[()]))
+    except (json.JSONDecodeError, RecursionError) as exc:
+        reason = "nested too deeply" if isinstance(exc, RecursionError) else str(exc)
+        raise SynergyFileError(f"'{p}' has unreadable metadata ({reason})") from None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise SynergyFileError(f"'{p}' is not a synergy-pin synergy file (its metadata does not say '{FORMAT}')")
+    version = meta.get("format_version")
+    if version != FORMAT_VERSION or isinstance(version, bool):
+        raise SynergyFileError(
+            f"'{p}' has format version {_short(version)}; this synergy-pin reads version {FORMAT_VERSION}"
+        )
+    _check_depth(p, meta)
+    return meta
+
+
+def _check_depth(p: Path, meta: Any) -> None:
+    stack = [(meta, 1)]
+    while stack:
+        obj, depth = stack.pop()
+        if depth > MAX_METADATA_DEPTH:
+            raise _bad(p, f"the metadata is nested more than {MAX_METADATA_DEPTH} levels deep")
+        children = obj.values() if isinstance(obj, dict) else obj if isinstance(obj, list) else ()
+        stack.extend((c, depth + 1) for c in children if isinstance(c, (dict, list)))
+
+
+def _check_arrays(p: Path, arrays: dict[str, NDArray[Any]]) -> dict[str, NDArray[np.float64]]:
     for k, a in arrays.items():
-        if a.dtype != np.float64 or not np.all(np.isfinite(a)):
-            raise SynergyFileError(f"'{path}': array {k} is not finite float64 data")
-    t = arrays["t"]
-    T = float(meta.get("duration", -1))
-    if abs(t[0]) > 1e-12 or abs(t[-1] - T) > 1e-9 * max(T, 1) or np.ptp(np.diff(t)) > 1e-9 * T:
-        raise SynergyFileError(f"'{path}': time grid does not match duration {T} s")
+        if a.dtype.kind != "f" or a.dtype.itemsize != 8:
+            raise _bad(p, f"array {k} holds {a.dtype} data, not float64")
+    out = {k: np.ascontiguousarray(a, dtype=np.float64) for k, a in arrays.items()}
+    phi = out["phi"]
+    if phi.ndim != 3 or phi.shape[0] < 1 or phi.shape[1] < 3 or phi.shape[2] < 1:
+        raise SynergyFileError(f"'{p}': phi has shape {phi.shape}, expected (K >= 1, N+1 >= 3, nv >= 1)")
+    for k in ("theta_q", "theta_v", "theta_a"):
+        if out[k].shape != phi.shape:
+            raise SynergyFileError(f"'{p}': {k} has shape {out[k].shape}, expected {phi.shape} like phi")
+    if out["t"].shape != (phi.shape[1],):
+        raise SynergyFileError(f"'{p}': t has shape {out['t'].shape}, expected ({phi.shape[1]},)")
+    if out["q0"].shape != (phi.shape[2],):
+        raise SynergyFileError(f"'{p}': q0 has shape {out['q0'].shape}, expected ({phi.shape[2]},)")
+    for k, a in out.items():
+        if not np.all(np.isfinite(a)):
+            raise SynergyFileError(f"'{p}': array {k} is not finite float64 data")
+    t = out["t"]
+    T = float(t[-1])
+    steps = np.diff(t)
+    if abs(t[0]) > 1e-12 or not T > 0 or np.ptp(steps) > 1e-9 * T or steps.min() <= 0:
+        raise SynergyFileError(f"'{p}': t is not a uniform time grid from 0 to T > 0")
+    return out
+
+
+def _short(v: Any) -> str:
+    text = json.dumps(v) if isinstance(v, (str, int, float, bool, type(None))) else type(v).__name__
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+# The metadata fields synergy-pin reads, each with a check and what it should be.
+# (name, required, check, expectation); the optional ones may also be absent.
+_Check = tuple[str, bool, Callable[[Any], bool], str]
+_TOP: tuple[_Check, ...] = (
+    ("robot", True, lambda v: isinstance(v, dict), "a mapping"),
+    ("q0", True, lambda v: isinstance(v, list) and all(_is_number(x) for x in v), "a list of numbers [rad | m]"),
+    ("duration", True, lambda v: _is_number(v) and v > 0, "a number > 0 [s]"),
+    ("n_steps", True, lambda v: _is_int(v) and v >= 2, "an integer >= 2"),
+    ("n_synergies", True, lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
+    ("info", False, lambda v: isinstance(v, dict), "a mapping"),
+    ("synergy_pin_version", False, lambda v: isinstance(v, str), "a string"),
+    ("created", False, lambda v: isinstance(v, str), "a string"),
+)
+_ROBOT: tuple[_Check, ...] = (
+    ("source", True, lambda v: isinstance(v, str) and v.strip() != "" and "\0" not in v, "a robot file or name"),
+    ("fingerprint", True, lambda v: isinstance(v, str) and v != "", "a string"),
+    ("nv", True, lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
+    ("source_kind", False, lambda v: v in ("file", "bundled", "example-robot-data"),
+     "'file', 'bundled' or 'example-robot-data'"),
+    ("name", False, lambda v: isinstance(v, str), "a string"),
+    ("end_effector", False, lambda v: v is None or isinstance(v, str), "a frame name or null"),
+    ("locked_joints", False, lambda v: isinstance(v, list) and all(isinstance(x, str) for x in v),
+     "a list of joint names"),
+    ("joint_names", False, lambda v: isinstance(v, list) and all(isinstance(x, str) for x in v),
+     "a list of joint names"),
+    ("workspace_span", False, lambda v: v is None or (_is_number(v) and v > 0), "a number > 0 or null"),
+)
+_NUMBER = (lambda v: _is_number(v), "a number")
+_COUNT = (lambda v: _is_int(v) and v >= 0, "a non-negative integer")
+_TEXT = (lambda v: isinstance(v, str), "a string")
+#: Provenance records in ``info`` that synergy-pin reads back (``synergy-pin info``, the solver's hand mode).
+_INFO: dict[str, dict[str, tuple[Callable[[Any], bool], str]]] = {
+    "exploration": {"n_signals": _COUNT, "kind": _TEXT, "seed": _COUNT},
+    "development": {"mean_err_projection": _NUMBER, "max_err_projection": _NUMBER, "target_error": _NUMBER,
+                    "grid_size": _COUNT, "mode": _TEXT, "seed": _COUNT, "max_synergies": _COUNT},
+    "held_out": {"n_targets": _COUNT, "seed": _COUNT, "mode": _TEXT},
+}
+
+
+def _check_fields(p: Path, record: dict[str, Any], checks: tuple[_Check, ...], prefix: str) -> None:
+    for name, required, ok, expected in checks:
+        if name not in record:
+            if required:
+                raise _bad(p, f"the metadata has no '{prefix}{name}' ({expected})")
+            continue
+        if not ok(record[name]):
+            raise _bad(p, f"metadata field '{prefix}{name}' must be {expected}, got {_short(record[name])}")
+
+
+def _check_metadata(p: Path, meta: dict[str, Any], arrays: dict[str, NDArray[np.float64]]) -> None:
+    _check_fields(p, meta, _TOP, "")
+    robot = meta["robot"]
+    _check_fields(p, robot, _ROBOT, "robot.")
+    info = meta.get("info", {})
+    for key, fields in _INFO.items():
+        if key not in info:
+            continue
+        if not isinstance(info[key], dict):
+            raise _bad(p, f"metadata field 'info.{key}' must be a mapping, got {_short(info[key])}")
+        for name, value in info[key].items():
+            ok, expected = fields.get(name, (None, ""))
+            if name.endswith(("_mean", "_max")) and key == "held_out":
+                ok, expected = _NUMBER
+            if ok is not None and value is not None and not ok(value):
+                raise _bad(p, f"metadata field 'info.{key}.{name}' must be {expected}, got {_short(value)}")
+    phi = arrays["phi"]
+    agree = (
+        ("n_synergies", meta["n_synergies"], phi.shape[0]),
+        ("n_steps", meta["n_steps"], phi.shape[1] - 1),
+        ("robot.nv", robot["nv"], phi.shape[2]),
+        ("q0 length", len(meta["q0"]), phi.shape[2]),
+    )
+    for name, said, held in agree:
+        if said != held:
+            raise _bad(p, f"the metadata says {name} = {said} but the arrays hold {held}")
+    if "joint_names" in robot and len(robot["joint_names"]) != phi.shape[2]:
+        raise _bad(p, f"the metadata names {len(robot['joint_names'])} joints but the arrays hold {phi.shape[2]}")
+    if not np.array_equal(np.asarray(meta["q0"], dtype=float), arrays["q0"]):
+        raise _bad(p, "the metadata's q0 differs from the q0 array")
+    T = float(meta["duration"])
+    if abs(arrays["t"][-1] - T) > 1e-9 * max(T, 1.0):
+        raise SynergyFileError(f"'{p}': time grid does not match duration {T} s")
 
 
 def _robot_from_meta(path: Path, meta: dict[str, Any]) -> Robot:
@@ -211,9 +385,13 @@ def load(path: str | os.PathLike[str], robot: Robot | None = None, *, adapt: boo
     synergies are re-derived for the new body with :meth:`SynergySet.adapt`,
     Φ = D_new(Θ) (the paper's synergies that evolve with the body).
     """
-    p = Path(path)
-    arrays, meta = _read(p)
-    _validate(p, arrays, meta)
+    if robot is not None and not isinstance(robot, Robot):
+        raise InvalidInputError(
+            f"robot must be a synergy_pin.Robot, got {type(robot).__name__} {robot!r:.60}; "
+            "load one first with Robot.load(...)"
+        )
+    stored = read(path)
+    p, arrays, meta = stored.path, stored.arrays, stored.metadata
     rob = robot if robot is not None else _robot_from_meta(p, meta)
     nv = arrays["phi"].shape[2]
     if rob.nv != nv:

@@ -74,7 +74,7 @@ def test_corrupt_truncated_and_foreign_files(small_set: SynergySet, tmp_path: Pa
         sp.load(truncated)
     garbage = tmp_path / "garbage.npz"
     garbage.write_bytes(b"not a zip file at all" * 10)
-    with pytest.raises(sp.SynergyFileError, match="corrupt or truncated"):
+    with pytest.raises(sp.SynergyFileError, match=r"not an \.npz \(zip\) archive"):
         sp.load(garbage)
     foreign = tmp_path / "foreign.npz"
     np.savez(foreign, x=np.zeros(3))
