@@ -17,7 +17,7 @@ from .dynamics import inverse_dynamics
 from .exceptions import InvalidInputError
 from .synergies import SynergySet
 from .trajectory import trapezoid_weights
-from .validation import count
+from .validation import count, seed as check_seed
 
 __all__ = [
     "evaluate_subsets",
@@ -32,6 +32,8 @@ __all__ = [
 def random_subsets(n_full: int, size: int, n_subsets: int, seed: int = 0) -> NDArray[np.intp]:
     """``n_subsets`` random subsets (without replacement) of ``size`` indices < ``n_full``: (S, size)."""
     count("subset size", size, 1)
+    count("number of subsets", n_subsets, 1)
+    check_seed(seed)
     if size > n_full:
         raise InvalidInputError(f"subset size {size} exceeds the {n_full} signals available")
     rng = np.random.default_rng(seed)

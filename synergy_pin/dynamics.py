@@ -84,7 +84,7 @@ from .exceptions import InvalidInputError, SimulationError
 from .robot import Robot
 from .threads import limit_blas_threads
 from .trajectory import Trajectory, midpoint_samples, time_grid
-from .validation import as_float_array, count, positive
+from .validation import as_float_array, as_float_batch, count, positive
 
 __all__ = [
     "inverse_dynamics",
@@ -199,12 +199,8 @@ class _ThreadChooser:
 
 
 def _batch(robot: Robot, name: str, arr: ArrayLike) -> NDArray[np.float64]:
-    a = np.asarray(arr, dtype=float)
-    if a.ndim == 0 or a.shape[-1] != robot.nv:
-        raise InvalidInputError(
-            f"{name} has shape {a.shape}; its last axis must be the robot's {robot.nv} joints"
-        )
-    return a
+    """``arr`` as finite float64 (..., nv): the checks of every public dynamics function."""
+    return as_float_batch(name, arr, robot.nv, hint=f"its last axis must be the robot's {robot.nv} joints")
 
 
 def inverse_dynamics(

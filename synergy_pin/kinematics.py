@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .exceptions import InvalidInputError, UnreachableTargetError
 from .robot import Robot
-from .validation import as_float_array
+from .validation import as_float_array, count, seed as check_seed
 
 __all__ = [
     "ee_positions",
@@ -101,13 +101,18 @@ def task_target(robot: Robot, target: ArrayLike, name: str = "ee_target") -> NDA
     A planar arm accepts its two task coordinates (e.g. ``(x, y)``); a 3-D
     point must then lie in the arm's plane.
     """
-    arr = np.asarray(target, dtype=float).ravel()
+    try:
+        flat = np.ravel(np.asarray(target))
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be a point [m] ({exc})") from None
+    arr = as_float_array(name, flat, (None,))
     axes = robot.task_axes
     if arr.size == len(axes) and arr.size < 3:
         full = ee_positions(robot, robot.q0).copy()
         full[list(axes)] = arr
         arr = full
-    arr = as_float_array(name, arr, (3,), hint=f"give {len(axes)} or 3 coordinates in metres")
+    coords = f"{len(axes)} or 3 coordinates" if len(axes) < 3 else "3 coordinates"
+    arr = as_float_array(name, arr, (3,), hint=f"give {coords} in metres")
     if len(axes) < 3:
         plane = ee_positions(robot, robot.q0)
         off = [i for i in range(3) if i not in axes]
@@ -145,6 +150,7 @@ def inverse_kinematics(
     puts the end effector within ``tol`` metres of the target.
     """
     p_target = task_target(robot, target)
+    check_seed(seed)
     axes = list(robot.task_axes)
     start = robot.q0 if q_init is None else robot.check_configuration("q_init", q_init)
     lo, hi = robot.lower, robot.upper
@@ -313,8 +319,8 @@ def sample_workspace(robot: Robot, n: int, *, seed: int = 0, margin: float = 0.0
     """
     from scipy.stats import qmc
 
-    if n < 1:
-        raise InvalidInputError(f"number of workspace samples must be >= 1, got {n}")
+    n = count("number of workspace samples", n, 1)
+    check_seed(seed)
     lo, hi = robot.workspace_box(margin)
     u = qmc.Halton(d=robot.nv, scramble=True, seed=seed).random(n)
     return lo + (hi - lo) * u

@@ -33,7 +33,7 @@ from .exceptions import InvalidInputError
 from .kinematics import ee_positions, sample_workspace, straight_line_paths
 from .robot import Robot
 from .trajectory import time_grid
-from .validation import as_float_array, count, positive
+from .validation import as_float_array, check_memory, count, positive, seed as check_seed
 
 __all__ = [
     "Signals",
@@ -81,12 +81,26 @@ def minimum_jerk_profile(t: NDArray[np.float64], duration: float) -> tuple[NDArr
     return s, ds, dds
 
 
-def _check_common(robot: Robot, n_signals: int, duration: float, n_steps: int, q0: ArrayLike | None) -> tuple[int, float, int, NDArray[np.float64]]:
+def _check_common(
+    robot: Robot, n_signals: int, duration: float, n_steps: int, q0: ArrayLike | None, seed: int
+) -> tuple[int, float, int, NDArray[np.float64]]:
     K = count("number of signals", n_signals, 1)
     T = positive("duration", duration)
     N = count("n_steps", n_steps, 2)
+    check_seed(seed)
+    check_memory(f"{K} exploration signals of {N} steps", signal_bytes(K, N, robot.nv),
+                 "use fewer signals or steps (--n-explore, --steps)")
     q_start = robot.q0 if q0 is None else robot.check_configuration("q0", q0)
     return K, T, N, q_start
+
+
+def signal_bytes(n_signals: int, n_steps: int, nv: int) -> float:
+    """Memory [bytes] to generate and simulate ``n_signals`` signals: about 20 arrays (K, N+1, nv) of float64.
+
+    Measured peaks are 14-17 such arrays (the signals, their responses, the
+    integrator's stages and the filter's work space); 20 leaves a margin.
+    """
+    return 20.0 * 8.0 * n_signals * (n_steps + 1) * nv
 
 
 def minimum_jerk(
@@ -116,7 +130,7 @@ def minimum_jerk(
     ``q̇ = q'(s) ṡ`` and ``q̈ = q''(s) ṡ² + q'(s) s̈`` are exact derivatives.
     The torques are ``D(q)``.
     """
-    K, T, N, q_start = _check_common(robot, n_signals, duration, n_steps, q0)
+    K, T, N, q_start = _check_common(robot, n_signals, duration, n_steps, q0, seed)
     p0 = ee_positions(robot, q_start)
     chosen_q: list[NDArray[np.float64]] = []
     chosen_dq: list[NDArray[np.float64]] = []
@@ -210,13 +224,20 @@ def lowpass_random(
     With ``within_limits`` (default), signals whose response leaves the joint
     limits are redrawn, so every dynamic response stays in the workspace.
     """
-    K, T, N, q_start = _check_common(robot, n_signals, duration, n_steps, q0)
+    K, T, N, q_start = _check_common(robot, n_signals, duration, n_steps, q0, seed)
     fc = positive("cutoff", cutoff)
     fs = N / T
     if fc >= fs / 2:
         raise InvalidInputError(f"cutoff {fc} Hz must be below the Nyquist frequency {fs / 2:g} Hz of the grid")
     nv = robot.nv
     sos = butter(count("order", order, 1), fc, fs=fs, output="sos")
+    # sosfiltfilt pads each end with its documented default of 3 * (2 * sections + 1 - trailing zeros) samples.
+    padlen = 3 * (2 * len(sos) + 1 - min(int((sos[:, 2] == 0).sum()), int((sos[:, 5] == 0).sum())))
+    if N + 1 <= padlen:
+        raise InvalidInputError(
+            f"random signals filtered by an order-{order} low-pass need more than {padlen} samples, "
+            f"got n_steps = {N}; give at least {padlen} steps (--steps), or use minimum-jerk signals"
+        )
     hold = gravity_torque(robot, q_start)
     rng = np.random.default_rng(seed)
 
@@ -284,21 +305,21 @@ def lowpass_random(
 
 def from_file(robot: Robot, path: str | os.PathLike[str], *, duration: float = 1.0) -> Signals:
     """Torques from a ``.npy`` file of shape (K, N+1, nv) [N·m | N], read with ``allow_pickle=False``."""
+    from .npyio import read_npy
+
     p = os.fspath(path)
-    try:
-        arr = np.load(p, allow_pickle=False)
-    except FileNotFoundError:
-        raise InvalidInputError(f"signals file '{p}' does not exist") from None
-    except (ValueError, OSError) as exc:
-        raise InvalidInputError(f"signals file '{p}' is not a readable .npy array: {exc}") from None
-    if not isinstance(arr, np.ndarray):
-        raise InvalidInputError(f"signals file '{p}' must hold one array (a .npy file), not an archive")
+    arr = read_npy(p, what="signals file", error=InvalidInputError)  # bounded, never unpickles
+    if arr.dtype.kind not in "fiu":
+        what = "complex numbers (the imaginary part would be lost)" if arr.dtype.kind == "c" else f"{arr.dtype} data"
+        raise InvalidInputError(f"signals file '{p}' holds {what}; give real torques (float64) [N·m | N]")
     torques = as_float_array(
         f"signals file '{p}'", arr, (None, None, robot.nv), hint=f"expected (K, N+1, {robot.nv}) torques"
     )
     if torques.shape[0] == 0:
         raise InvalidInputError(f"signals file '{p}' holds no signals")
     count("number of time steps in the signals file", torques.shape[1] - 1, 2)
+    check_memory(f"simulating the {torques.shape[0]} signals of '{p}'",
+                 signal_bytes(torques.shape[0], torques.shape[1] - 1, robot.nv), "give fewer or shorter signals")
     T = positive("duration", duration)
     return Signals(torques, "file", T, {"path": os.path.abspath(p), "n_signals": int(torques.shape[0]), "duration": T, "n_steps": int(torques.shape[1] - 1)})
 

@@ -51,12 +51,17 @@ def tasks_from_targets(
     """
     if (q_targets is None) == (ee_targets is None):
         raise InvalidInputError("give exactly one of q_target / ee_target")
+    name, given = ("q_target", q_targets) if q_targets is not None else ("ee_target", ee_targets)
+    try:
+        raw = np.asarray(given)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be a numeric array ({exc})") from None
+    if raw.size == 0:
+        raise InvalidInputError(f"no targets to solve: {name} is empty; give at least one target")
     if q_targets is not None:
-        qt = as_float_array("q_target", np.atleast_2d(q_targets), (None, robot.nv), hint=f"{robot.nv} joint values per target")
+        qt = as_float_array("q_target", np.atleast_2d(raw), (None, robot.nv), hint=f"{robot.nv} joint values per target")
         return [JointReach(q) for q in qt]
-    ee = np.atleast_2d(np.asarray(ee_targets, dtype=float))
-    if ee.ndim != 2:
-        raise InvalidInputError(f"ee_target has shape {ee.shape}; give (3,) or (M, 3)")
+    ee = as_float_array("ee_target", np.atleast_2d(raw), (None, None), hint="give (3,) or (M, 3) points [m]")
     return [HandReach(p) for p in ee]
 
 

@@ -33,7 +33,7 @@ from .solver import Evaluation, ReachBatch, SolveOptions
 from .synergies import SynergySet
 from .tasks import HandReach
 from .trajectory import Trajectory
-from .validation import count, positive
+from .validation import check_memory, count, positive, seed as check_seed
 
 #: Options of the many solves of error maps: errors only, closest plan inside the limits when a target cannot be met.
 _EVALUATE = SolveOptions(verify=False, best_fit=True)
@@ -109,7 +109,9 @@ def workspace_grid(
       hand space, where the synergies resolve the redundancy) the sampled
       postures and their hand positions are kept as they are.
     """
-    count("grid size", n, 4)
+    n = count("grid size", n, 4)
+    check_seed(seed)
+    check_memory(f"a workspace grid of {n} targets", 8.0 * n * (4 * robot.nv + 16), "use fewer grid targets (--grid)")
     if robot.nv == 2:
         side = max(2, int(round(np.sqrt(n))))
         lo, hi = robot.workspace_box(margin)
@@ -295,6 +297,7 @@ def develop(
     """
     tol = positive("target error", target_error)
     cap = count("max synergies", max_synergies, 1)
+    check_seed(seed)
     how = development_mode(full.robot, mode)
     g = grid if grid is not None else workspace_grid(full.robot, grid_size, seed=seed, mode=how)
     if g.size < 2:
@@ -375,7 +378,10 @@ def held_out_report(syn: SynergySet, seed: int, n: int = 25) -> HeldOutReport:
     arm's development grid is regular, so its Halton postures are off it
     already and are used directly.
     """
-    mode = syn.info.get("development", {}).get("mode", "posture")
+    check_seed(seed)
+    n = count("number of held-out reaches", n, 1)
+    dev = syn.info.get("development")
+    mode = dev.get("mode", "posture") if isinstance(dev, dict) else "posture"
     if syn.robot.nv == 2:
         q = sample_workspace(syn.robot, n, seed=seed + 1000, margin=0.05)
         g = WorkspaceGrid(q, ee_positions(syn.robot, q), None)
@@ -437,11 +443,25 @@ class Synthesis:
 
 def explore(robot: Robot, exploration: Exploration = Exploration(), *, seed: int = 0) -> tuple[Signals, SynergySet]:
     """Exploration signals of the requested kind and the full set they give."""
+    check_seed(seed)
     sig = signal_kinds.generate(
         exploration.kind, robot, exploration.n_signals, duration=exploration.duration,
         n_steps=exploration.n_steps, seed=seed, path=exploration.path, **exploration.options,
     )
     return sig, SynergySet.explore(robot, sig)
+
+
+def synthesis_bytes(nv: int, n_signals: Any, n_steps: Any, grid_size: Any) -> float:
+    """Estimated peak memory [bytes] of :func:`synthesize`, checked before anything is allocated.
+
+    Exploration holds about 20 arrays (K, N+1, nv) (see
+    :func:`~synergy_pin.signals.signal_bytes`); development about 8 trajectories
+    (N+1, nv) per grid target plus G x (K + 16) numbers. Measured peaks on the
+    planar arms (K = 90-360, N = 1000-4000, G = 100-3600) are 0.6-0.8 of this.
+    """
+    K, N, G = (count(n, v, 1) for n, v in (("number of signals", n_signals), ("n_steps", n_steps),
+                                            ("grid size", grid_size)))
+    return 8.0 * (N + 1) * nv * (20 * K + 8 * G) + 8.0 * G * (K + 16)
 
 
 def synthesize(
@@ -463,6 +483,14 @@ def synthesize(
     development step.
     """
     count("number of held-out reaches", held_out, 0)
+    check_seed(seed)
+    if explored is None and exploration.kind != "file":  # a file's size is checked when it is read
+        check_memory(
+            f"synthesis with {exploration.n_signals} signals of {exploration.n_steps} steps and a grid of "
+            f"{development.grid_size} targets",
+            synthesis_bytes(robot.nv, exploration.n_signals, exploration.n_steps, development.grid_size),
+            "use fewer exploration signals, steps or grid targets (--n-explore, --steps, --grid)",
+        )
     times: dict[str, float] = {}
     t0 = time.perf_counter()
     if explored is None:

@@ -8,7 +8,7 @@ from numpy.typing import NDArray
 from ..exceptions import InvalidInputError, UnreachableTargetError
 from ..kinematics import ee_positions, inverse_kinematics
 from ..robot import Robot
-from ..validation import count, positive
+from ..validation import count, positive, seed as check_seed
 
 __all__ = ["circle_targets", "reach_targets"]
 
@@ -48,6 +48,7 @@ def reach_targets(
     rejected as out of reach.
     """
     count("number of targets", n, 1)
+    check_seed(seed)
     d_min, d_max = (positive("distance", d) for d in distance)
     if d_min > d_max:
         raise InvalidInputError(f"distance range ({d_min}, {d_max}) is empty; give (min, max) with min <= max")
