@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
+import os
 import signal
 import sys
 import threading
@@ -36,18 +38,47 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"synergy-pin: error: {message} (see '{self.prog} --help')\n")
 
 
+# Types only parse; ranges and sizes are checked by _check_arguments, which names the option.
 def _float(text: str) -> float:
-    """A number; its range is checked by the command (so the message names the option)."""
+    """A finite number."""
     try:
         v = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return v
+
+
+def _int(text: str) -> int:
+    """An integer, also written as ``1e3`` when it is one."""
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if math.isfinite(v) and v.is_integer():
+        return int(v)
+    raise argparse.ArgumentTypeError(f"invalid int value: {text!r}")
+
+
+def _seconds(text: str) -> float:
+    """A duration in seconds; ``inf`` means no limit."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if math.isnan(v):
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}")
     return v
 
 
 def _add_common(p: argparse.ArgumentParser, seed: bool = True) -> None:
     if seed:
-        p.add_argument("--seed", type=int, default=0, help="seed for every random draw (default: 0)")
+        p.add_argument("--seed", type=_int, default=0, help="seed for every random draw, a non-negative integer (default: 0)")
     p.add_argument("--quiet", action="store_true", help="no progress bars or status lines")
 
 
@@ -65,7 +96,7 @@ def _add_robot(p: argparse.ArgumentParser, default: str | None = "planar_arm_2do
         help="joints to freeze at their start value (e.g. gripper fingers); default: the model's own list",
     )
     p.add_argument(
-        "--span", type=float, metavar="RAD",
+        "--span", type=_float, metavar="RAD",
         help="work within q0 ± RAD on every joint (exploration, development grid, held-out reaches); "
         "default: the model's own (the whole joint range for the bundled planar arms)",
     )
@@ -74,9 +105,9 @@ def _add_robot(p: argparse.ArgumentParser, default: str | None = "planar_arm_2do
 def _add_reaches(p: argparse.ArgumentParser, no_verify_help: str) -> None:
     """Arguments shared by the commands that solve reaches with a saved set."""
     p.add_argument("--synergies", required=True, metavar="FILE.npz", help="a set written by 'synergy-pin synthesize'")
-    p.add_argument("--target", nargs="+", action="append", metavar="X",
+    p.add_argument("--target", nargs="+", action="append", metavar="X", type=_float,
                    help="hand target X Y [Z] in metres; repeat for several reaches")
-    p.add_argument("--joint-target", nargs="+", action="append", metavar="Q",
+    p.add_argument("--joint-target", nargs="+", action="append", metavar="Q", type=_float,
                    help="joint target, one value per joint [rad | m]; repeatable")
     _add_robot(p, default=None)
     p.add_argument("--adapt", action="store_true",
@@ -111,20 +142,61 @@ def _load_robot(args: argparse.Namespace) -> Any:
     return Robot.load(args.robot, end_effector=args.end_effector, locked_joints=args.lock, workspace_span=args.span)
 
 
+# ---------------------------------------------------------- argument checks
+def _check_arguments(args: argparse.Namespace) -> None:
+    """The command line's validation layer: the range of every option, before any file is read.
+
+    argparse has parsed the types (finite numbers, integers); input files are
+    checked where they are opened, outputs by :func:`synergy_pin.fileio.check_writable`,
+    and sizes by the memory estimate of :func:`synergy_pin.synthesis.synthesize`.
+    """
+    from .validation import count, positive, seed
+
+    if "seed" in args:
+        seed(args.seed, "--seed")
+    if getattr(args, "span", None) is not None:
+        positive("--span", args.span)
+    if args.command == "synthesize":
+        positive("--duration", args.duration)
+        positive("--target-error", args.target_error)
+        count("--max-synergies", args.max_synergies, 1)
+        count("--n-explore", args.n_explore, 1)
+        count("--steps", args.steps, 2)
+        count("--grid", args.grid, 4)
+    if args.command in ("solve", "replay"):
+        _targets(args)
+        _solve_options(args)
+    if args.command == "replay":
+        positive("--fps", args.fps)
+        if args.serve_for is not None and args.serve_for < 0:
+            raise InvalidInputError(f"--serve-for must be a number of seconds >= 0, got {args.serve_for:g}")
+
+
+def _inputs(args: argparse.Namespace, robot: Any = None) -> dict[str, str]:
+    """The files a command reads, none of which an output may overwrite."""
+    found: dict[str, str] = {}
+    for option in ("synergies", "robot", "signals"):
+        value = getattr(args, option, None)
+        if value and os.path.isfile(value):
+            found[f"--{option}"] = value
+    if robot is not None:
+        if robot.urdf_path:
+            found["the robot's URDF"] = robot.urdf_path
+        if robot.card is not None and robot.card.path:
+            found["the robot's model card"] = robot.card.path
+    return found
+
+
 # ------------------------------------------------------------------- commands
 def _cmd_synthesize(args: argparse.Namespace) -> int:
     from .fileio import check_writable
     from .signals import kinds
     from .storage import save
     from .synthesis import DevelopmentSettings, Exploration, synthesize
-    from .validation import count, positive
 
-    positive("--target-error", args.target_error)
-    count("--max-synergies", args.max_synergies, 1)
-    count("--n-explore", args.n_explore, 1)
-    count("--grid", args.grid, 4)
-    out = check_writable(args.out)
+    out = check_writable(args.out, inputs=_inputs(args))
     robot = _load_robot(args)
+    check_writable(out, inputs=_inputs(args, robot))
     progress.status(f"robot {robot.source}: {robot.nv} joints, end effector '{robot.end_effector}'")
     kind, path = (args.signals, None) if args.signals in kinds() else ("file", args.signals)
     exploration = Exploration(kind, args.n_explore, args.duration, args.steps, path)
@@ -162,16 +234,17 @@ def _cmd_synthesize(args: argparse.Namespace) -> int:
 def _held_out_text(h: dict[str, Any]) -> str:
     """The held-out report as one line: where the hand ends (distance and speed, two numbers) and err_P."""
     if "hand_error_mean" in h:
-        text = (f"the hand ends {h['hand_error_mean']:.2e} m from the target on average (max {h['hand_error_max']:.2e} m), "
-                f"moving at {h['hand_speed_mean']:.2e} m/s (max {h['hand_speed_max']:.2e} m/s)")
+        text = (f"the hand ends {_e(h.get('hand_error_mean'))} m from the target on average "
+                f"(max {_e(h.get('hand_error_max'))} m), "
+                f"moving at {_e(h.get('hand_speed_mean'))} m/s (max {_e(h.get('hand_speed_max'))} m/s)")
     else:  # sets written before the two were recorded apart
-        text = f"err_forward_ee mean {h['err_forward_ee_mean']:.2e} [m, m/s], max {h['err_forward_ee_max']:.2e}"
-    return text + f"; err_projection mean {h['err_projection_mean']:.2e} N·m·s^½"
+        text = f"err_forward_ee mean {_e(h.get('err_forward_ee_mean'))} [m, m/s], max {_e(h.get('err_forward_ee_max'))}"
+    return text + f"; err_projection mean {_e(h.get('err_projection_mean'))} N·m·s^½"
 
 
 def _targets(args: argparse.Namespace) -> tuple[list[list[float]], list[list[float]]]:
-    ee = [list(map(float, t)) for t in (args.target or [])]
-    jt = [list(map(float, t)) for t in (args.joint_target or [])]
+    ee = [list(t) for t in (args.target or [])]
+    jt = [list(t) for t in (args.joint_target or [])]
     if not ee and not jt:
         raise InvalidInputError("give at least one --target X Y [Z] or --joint-target Q1 ... Qn")
     for t in ee:
@@ -197,9 +270,10 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     from .fileio import check_writable
     from .storage import save_solutions
 
-    _targets(args)
-    out = check_writable(args.out) if args.out else None
+    out = check_writable(args.out, inputs=_inputs(args)) if args.out else None
     syn, sols = _solve_requested(args)
+    if out is not None:  # before printing: a closed pipe on stdout must not lose the file
+        save_solutions(check_writable(out, inputs=_inputs(args, syn.robot)), sols)
     if args.json:
         print(json.dumps([s.to_dict() for s in sols], indent=2))
     else:
@@ -224,10 +298,8 @@ def _cmd_solve(args: argparse.Namespace) -> int:
               + ("; open loop: the paper's err_F at the hand [m, m/s] before refinement" if refined else ""))
         print("limits: joint = the joint limits shaped the plan, torque = the effort limits bound the mix, "
               "saturated = the ideal torque exceeds them, OUTSIDE = the plan or the simulated reach leaves the joint limits")
-    if out is not None:
-        save_solutions(out, sols)
-        if not args.json:
-            print(f"wrote {out} (torques, planned and simulated trajectories; errors columns I, P, F, F hand)")
+    if out is not None and not args.json:
+        print(f"wrote {out} (torques, planned and simulated trajectories; errors columns I, P, F, F hand)")
     return 0
 
 
@@ -263,14 +335,15 @@ def _replay(args: argparse.Namespace) -> int:
     from . import viewer
     from .viewer.server import check_host
 
-    _targets(args)
-    if args.html:
-        from .fileio import check_writable
+    from .fileio import check_writable
 
-        check_writable(args.html)
+    if args.html:
+        check_writable(args.html, inputs=_inputs(args))
     else:
         check_host(args.host)  # before the solving, which takes a while
     syn, sols = _solve_requested(args)
+    if args.html:
+        check_writable(args.html, inputs=_inputs(args, syn.robot))
     for s in sols:
         f = ("not simulated" if s.hand_error is None
              else f"the hand ends {s.hand_error:.2e} m from the target at {s.hand_speed:.2e} m/s"
@@ -284,11 +357,10 @@ def _replay(args: argparse.Namespace) -> int:
     print(f"open {url} in a browser to watch {len(sols)} reach{'es' if len(sols) > 1 else ''}; Ctrl-C stops the server",
           flush=True)
     try:
-        if args.serve_for is not None:
-            time.sleep(max(0.0, args.serve_for))
-        else:
-            while True:
-                time.sleep(3600)
+        # Sleep in slices: time.sleep refuses very long (and infinite) durations.
+        deadline = time.monotonic() + (math.inf if args.serve_for is None else args.serve_for)
+        while (left := deadline - time.monotonic()) > 0:
+            time.sleep(min(left, 3600.0))
     except KeyboardInterrupt:
         pass
     finally:
@@ -318,8 +390,9 @@ def _cmd_adapt(args: argparse.Namespace) -> int:
     from .fileio import check_writable
     from .storage import load, read_metadata, save
 
-    out = check_writable(args.out)
+    out = check_writable(args.out, inputs=_inputs(args))
     robot = _load_robot(args)
+    check_writable(out, inputs=_inputs(args, robot))
     old = read_metadata(args.synergies)["robot"]["fingerprint"]
     syn = load(args.synergies, robot, adapt=True)
     save(syn, out)
@@ -329,27 +402,35 @@ def _cmd_adapt(args: argparse.Namespace) -> int:
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
-    from .storage import read_metadata
+    from .storage import read
 
-    meta = read_metadata(args.synergies)
+    stored = read(args.synergies)  # arrays and metadata validated together
+    meta = stored.metadata
     if args.json:
         print(json.dumps(meta, indent=2))
         return 0
     r = meta["robot"]
     info = meta.get("info", {})
-    print(f"{args.synergies}: {meta['n_synergies']} synergies, T = {meta['duration']:g} s, N = {meta['n_steps']}")
-    print(f"robot: {r['source']} ({r['nv']} joints, end effector '{r['end_effector']}', fingerprint {r['fingerprint']})")
+    # Counts from the arrays, the rest from metadata whose fields were type-checked.
+    print(f"{args.synergies}: {stored.n_synergies} synergies, T = {stored.duration:g} s, N = {stored.n_steps}")
+    print(f"robot: {r['source']} ({stored.nv} joints, end effector '{r.get('end_effector')}', "
+          f"fingerprint {r['fingerprint']})")
     if "exploration" in info:
         ex = info["exploration"]
         print(f"exploration: {ex.get('n_signals')} {ex.get('kind')} signals, seed {ex.get('seed')}")
     if "development" in info:
         d = info["development"]
         posed = {"hand": ", hand-space proto-tasks", "posture": ", posture proto-tasks"}.get(d.get("mode", ""), "")
-        print(f"development: mean err_P {d['mean_err_projection']:.2e} over {d['grid_size']} targets "
-              f"(target {d['target_error']:g}{posed})")
+        print(f"development: mean err_P {_e(d.get('mean_err_projection'))} over {d.get('grid_size', '?')} targets "
+              f"(target {_e(d.get('target_error'), 'g')}{posed})")
     if "held_out" in info:
         print("held-out: " + _held_out_text(info["held_out"]))
     return 0
+
+
+def _e(v: Any, spec: str = ".2e") -> str:
+    """A number of the metadata as text; ``—`` where it was not recorded (NaN is saved as null)."""
+    return "—" if v is None else format(v, spec)
 
 
 # ---------------------------------------------------------------------- parser
@@ -370,13 +451,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_robot(syn)
     syn.add_argument("--signals", default="random", metavar="random|minimum-jerk|FILE.npy", help=_SIGNAL_HELP + " (default: random)")
-    syn.add_argument("--n-explore", type=int, default=90, metavar="K", help="number of exploration signals (ignored for a .npy file; default: 90)")
+    syn.add_argument("--n-explore", type=_int, default=90, metavar="K", help="number of exploration signals (ignored for a .npy file; default: 90)")
     syn.add_argument("--duration", type=_float, default=1.0, metavar="T", help="reach duration T in seconds (default: 1)")
-    syn.add_argument("--steps", type=int, default=1000, metavar="N", help="time steps per reach (default: 1000)")
+    syn.add_argument("--steps", type=_int, default=1000, metavar="N", help="time steps per reach (default: 1000)")
     syn.add_argument("--target-error", type=_float, default=1e-3, metavar="E",
                      help="stop when the mean projection error over the workspace grid is below E [N·m·s^½] (default: 1e-3)")
-    syn.add_argument("--max-synergies", type=int, default=12, metavar="M", help="stop at M synergies at the latest (default: 12)")
-    syn.add_argument("--grid", type=int, default=900, metavar="G", help="number of workspace targets the error is measured on (default: 900)")
+    syn.add_argument("--max-synergies", type=_int, default=12, metavar="M", help="stop at M synergies at the latest (default: 12)")
+    syn.add_argument("--grid", type=_int, default=900, metavar="G", help="number of workspace targets the error is measured on (default: 900)")
     syn.add_argument("--out", required=True, metavar="FILE.npz", help="where to write the synergy set")
     _add_common(syn)
     syn.set_defaults(handler=_cmd_synthesize)
@@ -403,13 +484,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_reaches(rp, "show the planned trajectory instead of simulating the synergy controller")
     rp.add_argument("--html", metavar="FILE.html", help="write a standalone offline replay here instead of starting a server")
-    rp.add_argument("--fps", type=float, default=30.0, help="animation frames per second of simulated time (default: 30)")
+    rp.add_argument("--fps", type=_float, default=30.0, help="animation frames per second of simulated time (default: 30)")
     rp.add_argument("--open", action="store_true", help="also open the replay in the system's web browser")
     rp.add_argument("--host", default="127.0.0.1", metavar="HOST",
                     help="network interface the live viewer listens on (default: 127.0.0.1, this machine only). "
                     "Another host, such as 0.0.0.0 for every interface, lets anyone who can reach this machine "
                     "watch (a warning says so); not used with --html")
-    rp.add_argument("--serve-for", type=float, metavar="SECONDS", help="stop the live server after SECONDS (default: run until Ctrl-C)")
+    rp.add_argument("--serve-for", type=_seconds, metavar="SECONDS",
+                    help="stop the live server after SECONDS (default, or inf: run until Ctrl-C)")
     _add_common(rp, seed=False)
     rp.set_defaults(handler=_cmd_replay)
 
@@ -466,14 +548,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     with warnings.catch_warnings():  # restores Python's warning display when main() returns
         warnings.showwarning = _show_warning
         try:
+            _check_arguments(args)
             return handler(args)
         except SynergyPinError as exc:
-            msg = " ".join(str(exc).split())
-            print(f"synergy-pin: error: {msg}", file=sys.stderr)
-            return 2
+            return _error(str(exc))
+        except MemoryError:
+            return _error("out of memory; give smaller sizes (fewer signals, steps or grid targets)")
         except KeyboardInterrupt:
             print("synergy-pin: interrupted", file=sys.stderr)
             return 130
+        except BrokenPipeError:
+            # stdout was closed early (e.g. piped into `head`): stop quietly like other Unix tools,
+            # with SIGPIPE's status, and keep Python from complaining when it flushes stdout at exit.
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+            os.close(devnull)
+            return 128 + signal.SIGPIPE
+
+
+def _error(message: str) -> int:
+    msg = " ".join(message.split())
+    print(f"synergy-pin: error: {msg}", file=sys.stderr)
+    return 2
 
 
 if __name__ == "__main__":  # pragma: no cover
