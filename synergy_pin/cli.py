@@ -270,7 +270,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     from .fileio import check_writable
     from .storage import save_solutions
 
-    out = check_writable(args.out, inputs=_inputs(args)) if args.out else None
+    out = check_writable(args.out, inputs=_inputs(args)) if args.out is not None else None
     syn, sols = _solve_requested(args)
     if out is not None:  # before printing: a closed pipe on stdout must not lose the file
         save_solutions(check_writable(out, inputs=_inputs(args, syn.robot)), sols)
@@ -337,19 +337,19 @@ def _replay(args: argparse.Namespace) -> int:
 
     from .fileio import check_writable
 
-    if args.html:
+    if args.html is not None:
         check_writable(args.html, inputs=_inputs(args))
     else:
         check_host(args.host)  # before the solving, which takes a while
     syn, sols = _solve_requested(args)
-    if args.html:
+    if args.html is not None:
         check_writable(args.html, inputs=_inputs(args, syn.robot))
     for s in sols:
         f = ("not simulated" if s.hand_error is None
              else f"the hand ends {s.hand_error:.2e} m from the target at {s.hand_speed:.2e} m/s"
              + (f" after {s.iterations} refinement steps" if s.refined else ""))
         progress.status(f"reach to ({', '.join(f'{c:.3f}' for c in s.ee_target)}): err_P {s.err_projection:.2e}, {f}")
-    if args.html:
+    if args.html is not None:
         path = viewer.replay(syn.robot, sols, args.html, fps=args.fps, open_browser=args.open)
         print(f"wrote {path} ({len(sols)} reach{'es' if len(sols) > 1 else ''}; open it in a browser, no server needed)")
         return 0

@@ -24,10 +24,13 @@ from pathlib import Path
 from typing import Any
 
 from ..exceptions import RobotLoadError
+from ..fileio import check_input_file
 
 __all__ = ["ModelCard", "read_card", "CARD_KEYS"]
 
 CARD_KEYS = ("description", "end_effector", "q0", "lock", "workspace_span")
+#: The largest card read [bytes]; a real one is a few hundred bytes.
+MAX_CARD_BYTES = 2**20
 
 
 @dataclass(frozen=True)
@@ -75,8 +78,9 @@ class ModelCard:
 
 def read_card(path: Path) -> ModelCard | None:
     """The card at ``path``, or ``None`` when there is no such file."""
-    if not path.is_file():
+    if not path.is_file():  # a folder or a FIFO of that name is not a card (reading a FIFO would block)
         return None
+    check_input_file(path, "model card", error=RobotLoadError, max_bytes=MAX_CARD_BYTES)
     try:
         data = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:

@@ -108,7 +108,7 @@ def resolve_source(source: str | os.PathLike[str]) -> RobotSource:
         raise RobotLoadError(f"robot source {src!r:.60} is not a file path or a model name")
     path = Path(src)
     if _names_a_file(src) or path.is_file():
-        if not path.exists():
+        if not os.path.lexists(path):
             raise RobotLoadError(
                 f"URDF file '{src}' does not exist; give a path to a .urdf file, "
                 f"a bundled model ({', '.join(bundled_models())}) or an "
