@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -602,3 +603,121 @@ def test_hostile_input_as_a_process(c: Case, good_set: Path, tmp_path: Path) -> 
     before = snapshot(tmp_path)
     rc, out, err = run_process(argv)
     _check(c, rc, out, err, before, snapshot(tmp_path))
+
+
+# ======================================================= the API's boundaries
+def _api_cases() -> list[tuple[str, Callable[[Any], Any], str]]:
+    """(id, a call given the fixtures, expected message): each must raise one of the package's errors."""
+    from synergy_pin import comparison, kinematics, signals, synthesis
+    from synergy_pin.tasks.sets import reach_targets
+
+    cases: list[tuple[str, Callable[[Any], Any], str]] = [
+        ("robot/span-text", lambda f: sp.Robot.load("planar_arm_2dof", workspace_span="abc"), "workspace span"),
+        ("robot/threads-zero", lambda f: sp.Robot.load("planar_arm_2dof", n_threads=0), "n_threads must be at least 1"),
+        ("robot/threads-negative", lambda f: sp.Robot.load("planar_arm_2dof", n_threads=-2), "n_threads must be at least 1"),
+        ("robot/threads-text", lambda f: sp.Robot.load("planar_arm_2dof", n_threads="x"), "n_threads must be an integer"),
+        ("robot/threads-inf", lambda f: sp.Robot.load("planar_arm_2dof", n_threads=float("inf")), "must be an integer"),
+        ("robot/with-threads-zero", lambda f: f.arm.with_threads(0), "n_threads must be at least 1"),
+        ("robot/source-int", lambda f: sp.Robot.load(5), "a robot is named by"),
+        ("robot/source-none", lambda f: sp.Robot.load(None), "a robot is named by"),
+        ("robot/lock-a-string", lambda f: sp.Robot.load("planar_arm_2dof", locked_joints="shoulder"),
+         "must be a list of joint names"),
+        ("robot/lock-everything", lambda f: sp.Robot.load("planar_arm_2dof", locked_joints=["shoulder", "elbow"]),
+         "every joint"),
+        ("robot/q0-complex", lambda f: sp.Robot.load("planar_arm_2dof", q0=[0.5 + 1j, 1.0]), "complex"),
+        ("robot/q0-text", lambda f: f.arm.with_q0(["a", "b"]), "must be numbers"),
+        ("load/robot-a-string", lambda f: sp.load(f.path, "planar_arm_2dof"), "robot must be a synergy_pin.Robot"),
+        ("save/not-a-set", lambda f: sp.save("set", f.tmp / "x.npz"), "writes a SynergySet"),
+        ("solve/empty-task-list", lambda f: f.syn.solve_many([]), "no tasks to solve"),
+        ("solve/empty-hand-targets", lambda f: f.syn.solve_many(ee_targets=[]), "no targets to solve"),
+        ("solve/empty-joint-targets", lambda f: f.syn.solve_many(q_targets=np.zeros((0, 2))), "no targets to solve"),
+        ("solve/ragged-targets", lambda f: f.syn.solve_many(ee_targets=[[0.1, 0.5], [0.1]]), "must be a numeric array"),
+        ("solve/text-hand-target", lambda f: f.syn.solve(ee_target=["a", 1]), "must be numbers"),
+        ("solve/complex-joint-target", lambda f: f.syn.solve(q_target=[0.5 + 1j, 1.0]), "complex"),
+        ("solve/text-hand-reach", lambda f: f.syn.solve(sp.HandReach("abc")), "must be numbers"),
+        ("solve/nan-joint-reach", lambda f: f.syn.solve(sp.JointReach([np.nan, 1.0])), "NaN"),
+        ("solve/not-a-task", lambda f: f.syn.solve_many([[0.5, 1.0]]), "takes Task objects"),
+        ("subset/empty", lambda f: f.syn.subset([]), "at least one synergy"),
+        ("subset/out-of-range", lambda f: f.syn.subset([99]), "subset indices"),
+        ("dynamics/nan-position", lambda f: sp.inverse_dynamics(f.arm, [np.nan, 0], [0, 0], [0, 0]), "contains NaN"),
+        ("dynamics/inf-velocity", lambda f: sp.inverse_dynamics(f.arm, [0, 0], [np.inf, 0], [0, 0]), "contains NaN"),
+        ("dynamics/text", lambda f: sp.inverse_dynamics(f.arm, ["a", 0], [0, 0], [0, 0]), "must be numbers"),
+        ("dynamics/forward-nan-torque", lambda f: sp.forward_dynamics(f.arm, [0.5, 1], [0, 0], [np.nan, 0]), "NaN"),
+        ("dynamics/gravity-complex", lambda f: sp.gravity_torque(f.arm, [0.5j, 1]), "complex"),
+        ("dynamics/simulate-nan", lambda f: sp.simulate(f.arm, np.full((1, 10, 2), np.nan)), "NaN"),
+        ("dynamics/simulate-nan-duration", lambda f: sp.simulate(f.arm, np.zeros((1, 10, 2)), duration=float("nan")),
+         "duration"),
+        ("signals/count-text", lambda f: signals.lowpass_random(f.arm, "x", n_steps=50), "must be an integer"),
+        ("signals/count-inf", lambda f: signals.lowpass_random(f.arm, float("inf"), n_steps=50), "must be an integer"),
+        ("signals/count-none", lambda f: signals.minimum_jerk(f.arm, None, n_steps=50), "must be an integer"),
+        ("signals/too-many", lambda f: signals.lowpass_random(f.arm, 10**9, n_steps=1000), "of memory"),
+        ("signals/padlen", lambda f: signals.lowpass_random(f.arm, 4, n_steps=8, duration=0.01), "need more than"),
+        ("signals/unknown-kind", lambda f: signals.generate("pink", f.arm), "unknown signal kind"),
+        ("synthesis/grid-text", lambda f: synthesis.workspace_grid(f.arm, "x"), "grid size must be an integer"),
+        ("synthesis/grid-huge", lambda f: synthesis.workspace_grid(f.arm, 10**12), "of memory"),
+        ("synthesis/sizes-huge", lambda f: sp.synthesize(f.arm, sp.Exploration("random", 10**8)), "of memory"),
+        ("kinematics/samples-zero", lambda f: kinematics.sample_workspace(f.arm, 0), "at least 1"),
+        ("kinematics/three-coordinates", lambda f: kinematics.task_target(sp.Robot.load("ur5"), [0.1, 0.2]),
+         "give 3 coordinates in metres"),
+        ("kinematics/ragged-target", lambda f: kinematics.task_target(f.arm, [[0.1], [0.2, 0.3]]), "must be a point"),
+    ]
+    seeded: list[tuple[str, Callable[[Any, int], Any]]] = [
+        ("minimum_jerk", lambda f, s: signals.minimum_jerk(f.arm, 4, n_steps=50, seed=s)),
+        ("lowpass_random", lambda f, s: signals.lowpass_random(f.arm, 4, n_steps=50, seed=s)),
+        ("generate", lambda f, s: signals.generate("random", f.arm, 4, n_steps=50, seed=s)),
+        ("workspace_grid", lambda f, s: synthesis.workspace_grid(f.arm, 16, seed=s)),
+        ("develop", lambda f, s: sp.develop(f.syn, grid_size=16, seed=s)),
+        ("held_out_report", lambda f, s: synthesis.held_out_report(f.syn, s, 4)),
+        ("explore", lambda f, s: sp.explore(f.arm, sp.Exploration("random", 4, 1.0, 50), seed=s)),
+        ("synthesize", lambda f, s: sp.synthesize(f.arm, sp.Exploration("random", 4, 1.0, 50), seed=s)),
+        ("sample_workspace", lambda f, s: kinematics.sample_workspace(f.arm, 4, seed=s)),
+        ("inverse_kinematics", lambda f, s: kinematics.inverse_kinematics(f.arm, [0.1, 0.45], seed=s)),
+        ("reach_targets", lambda f, s: reach_targets(f.arm, 4, seed=s)),
+        ("random_subsets", lambda f, s: comparison.random_subsets(10, 3, 2, seed=s)),
+    ]
+    for name, call in seeded:
+        for label, bad in (("negative", -1), ("fraction", 1.5), ("text", "0"), ("bool", True)):
+            cases.append((f"seed/{name}/{label}", lambda f, c=call, b=bad: c(f, b), "seed must be a non-negative integer"))
+    return cases
+
+
+API_CASES = _api_cases()
+
+
+@dataclass(frozen=True)
+class _Fixtures:
+    arm: Any
+    syn: Any
+    path: Path
+    tmp: Path
+
+
+@pytest.mark.parametrize("call,match", [(c, m) for _, c, m in API_CASES], ids=[i for i, _, _ in API_CASES])
+def test_hostile_api_arguments_raise_the_packages_errors(call: Callable[[Any], Any], match: str, good_set: Path,
+                                                         tmp_path: Path) -> None:
+    syn = sp.load(good_set)
+    f = _Fixtures(syn.robot, syn, good_set, tmp_path)
+    with pytest.raises(sp.SynergyPinError, match=re.escape(match)):
+        call(f)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_closed_stdout_ends_quietly_after_writing_the_file(good_set: Path, tmp_path: Path) -> None:
+    """``solve --json | head``: no BrokenPipeError traceback, SIGPIPE's status, and --out written first."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "sol.npz"
+    cmd = [sys.executable, "-m", "synergy_pin", "solve", "--synergies", str(good_set), "--json", "--out", str(out),
+           *TARGET, *[a for x in (0.0, 0.05, 0.1, -0.05) for a in ("--target", str(x), "0.45")]]
+    env = dict(os.environ, SYNERGY_PIN_THREADS="1")
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.read(1)  # like `head -c 1`, then close the pipe
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=120)
+    assert proc.returncode == 141, (proc.returncode, err)
+    assert err == ""
+    with np.load(out, allow_pickle=False) as npz:
+        assert npz["torques"].shape[0] == 5

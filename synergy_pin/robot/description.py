@@ -140,7 +140,7 @@ class Robot:
         lower, upper, effort = loading.joint_limits(model, chart)
         threads = default_threads() if n_threads is None else count("n_threads", n_threads, 1)
         if q0 is not None:
-            start = np.asarray(q0, dtype=float)
+            start = q0  # checked by with_q0 (size, numbers, finite, limits)
         elif card.q0 is not None:
             start = np.asarray(card.q0, dtype=float)
         else:
