@@ -54,11 +54,12 @@ class SynergyFileError(SynergyPinError):
     """A synergy file is missing, truncated, corrupt or of an unknown format."""
 
 
-class OutputError(SynergyPinError, OSError):
+class OutputError(InvalidInputError, OSError):
     """An output cannot be written: the target is a folder or a device, it is also one of the inputs,
     its folder is missing or read-only, or the disk is full. The earlier file, if any, is left as it was.
 
-    Also an :class:`OSError`, so ``except OSError`` around a save keeps working.
+    An :class:`InvalidInputError` (the path given cannot be used; what these errors were before), and an
+    :class:`OSError` with ``errno`` set for write failures, so ``except OSError`` around a save keeps working.
     """
 
 

@@ -226,7 +226,7 @@ def _write_error(target: Path, exc: OSError, before: os.stat_result | None) -> O
 
 
 def _reason(exc: OSError) -> str:
-    return exc.strerror.lower() if exc.strerror else str(exc)
+    return exc.strerror if exc.strerror else str(exc)
 
 
 def _flush_to_disk(path: Path) -> None:

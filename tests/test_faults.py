@@ -128,7 +128,7 @@ def test_a_full_disk_is_one_line_and_exit_2_with_the_earlier_file_intact(saved_s
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("synergy-pin: error: cannot write"), proc.stderr
-    assert "no space left on device" in lines[0] and "unchanged" in lines[0], lines[0]
+    assert "No space left on device" in lines[0] and "unchanged" in lines[0], lines[0]
     assert "Traceback" not in proc.stderr
     assert out.read_bytes() == EARLIER
     assert sorted(p.name for p in full_disk.iterdir()) == before  # no temporary left behind
@@ -136,7 +136,7 @@ def test_a_full_disk_is_one_line_and_exit_2_with_the_earlier_file_intact(saved_s
 
 def test_a_full_disk_through_the_api_is_an_output_error(saved_set: Path, full_disk: Path) -> None:
     _fill(full_disk, leave=8 * 1024)
-    with pytest.raises(sp.OutputError, match="no space left on device") as err:
+    with pytest.raises(sp.OutputError, match="No space left on device") as err:
         sp.save(sp.load(saved_set), full_disk / "set.npz")
     assert isinstance(err.value, OSError) and err.value.errno == 28
     assert sorted(p.name for p in full_disk.iterdir()) == ["filler"]

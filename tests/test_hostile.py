@@ -128,7 +128,7 @@ URDFS: list[tuple[str, Callable[[Workspace], str], str]] = [
     ("missing-file", lambda w: w.path("missing.urdf"), "does not exist"),
     ("dangling-symlink", lambda w: w.symlink("arm.urdf", w.path("nowhere.urdf")), "does not exist"),
     ("symlink-loop", lambda w: (w.symlink("l1.urdf", w.path("l2.urdf")), w.symlink("l2.urdf", w.path("l1.urdf")))[0],
-     "too many levels of symbolic links"),
+     "Too many levels of symbolic links"),
     ("floating-base", lambda w: w.urdf("a.urdf", robot(link("world"), link("a"), link("b"), joint("root", "world", "a", "floating"),
                                                      joint("j", "a", "b"))), "floating base"),
     ("planar-joint", lambda w: w.urdf("a.urdf", robot(link("world"), link("a"), joint("slide", "world", "a", "planar"))),
@@ -449,7 +449,7 @@ FILES: list[tuple[str, Callable[[Workspace], str], str]] = [
     ("fifo", lambda w: w.fifo("pipe.npz"), "is a FIFO (named pipe)"),
     ("socket", lambda w: w.socket("sock.npz"), "is a socket"),
     ("symlink-loop", lambda w: (w.symlink("l1.npz", w.path("l2.npz")), w.symlink("l2.npz", w.path("l1.npz")))[0],
-     "too many levels of symbolic links"),
+     "Too many levels of symbolic links"),
     ("text-named-npz", lambda w: w.write("t.npz", "hello, I am text\n"), "it is not an .npz (zip) archive"),
     ("empty", lambda w: w.write("e.npz", b""), "it is not an .npz (zip) archive"),
     ("npy-not-npz", lambda w: w.write("a.npz", w.npy_bytes(np.zeros(3))), "it is not an .npz (zip) archive"),
@@ -709,15 +709,16 @@ def test_a_closed_stdout_ends_quietly_after_writing_the_file(good_set: Path, tmp
 
     out = tmp_path / "sol.npz"
     cmd = [sys.executable, "-m", "synergy_pin", "solve", "--synergies", str(good_set), "--json", "--out", str(out),
-           *TARGET, *[a for x in (0.0, 0.05, 0.1, -0.05) for a in ("--target", str(x), "0.45")]]
+           *TARGET, "--target", "0.1", "0.45"]
     env = dict(os.environ, SYNERGY_PIN_THREADS="1")
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
-    assert proc.stdout is not None and proc.stderr is not None
-    proc.stdout.read(1)  # like `head -c 1`, then close the pipe
-    proc.stdout.close()
-    err = proc.stderr.read().decode()
-    proc.wait(timeout=120)
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # the reader has gone before the first line is written
+    try:
+        proc = subprocess.run(cmd, stdout=write_end, stderr=subprocess.PIPE, env=env, timeout=120)
+    finally:
+        os.close(write_end)
+    err = proc.stderr.decode()
     assert proc.returncode == 141, (proc.returncode, err)
     assert err == ""
     with np.load(out, allow_pickle=False) as npz:
-        assert npz["torques"].shape[0] == 5
+        assert npz["torques"].shape[0] == 2
