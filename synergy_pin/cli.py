@@ -222,7 +222,7 @@ def _cmd_synthesize(args: argparse.Namespace) -> int:
     print(
         f"{s['n_synergies']} synergies from {sig.n_signals} {sig.kind} signals: mean projection error "
         f"{s['mean_err_projection']:.2e} (max {s['max_err_projection']:.2e}) over {s['grid_size']} workspace targets"
-        + ("" if dev.converged else f" — target {args.target_error:g} not reached within {args.max_synergies} synergies")
+        + ("" if dev.converged else f" — target {args.target_error:g} not reached with {s['n_synergies']} synergies")
     )
     assert result.held_out is not None
     held = result.held_out.record()

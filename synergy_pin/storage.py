@@ -1,6 +1,7 @@
 """Saved synergy sets and solved reaches: ``.npz`` files with JSON metadata.
 
-Synergy set layout (format version 1), all arrays float64, read with ``allow_pickle=False``:
+Synergy set layout (format version 1), all arrays float64, read by :mod:`synergy_pin.npyio`
+(sizes capped before reading, never unpickled) and validated by :func:`read`:
 
 - ``phi``: (K, N+1, nv) synergies [N·m]; ``theta_q``, ``theta_v``, ``theta_a``:
   (K, N+1, nv) responses and their derivatives; ``t``: (N+1,) [s]; ``q0``: (nv,);

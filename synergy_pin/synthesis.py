@@ -320,7 +320,7 @@ def develop(
         steps.append(step)
         if on_step is not None:
             on_step(step)
-        if step.mean_error < tol or len(chosen) >= cap:
+        if step.mean_error < tol or len(chosen) >= min(cap, g.size):  # no grid target is posed twice
             break
         masked = errs.copy()
         masked[chosen] = -np.inf
@@ -451,17 +451,19 @@ def explore(robot: Robot, exploration: Exploration = Exploration(), *, seed: int
     return sig, SynergySet.explore(robot, sig)
 
 
-def synthesis_bytes(nv: int, n_signals: Any, n_steps: Any, grid_size: Any) -> float:
+def synthesis_bytes(nv: int, n_signals: Any, n_steps: Any, grid_size: Any, max_synergies: Any = 12) -> float:
     """Estimated peak memory [bytes] of :func:`synthesize`, checked before anything is allocated.
 
     Exploration holds about 20 arrays (K, N+1, nv) (see
     :func:`~synergy_pin.signals.signal_bytes`); development about 8 trajectories
-    (N+1, nv) per grid target plus G x (K + 16) numbers. Measured peaks on the
-    planar arms (K = 90-360, N = 1000-4000, G = 100-3600) are 0.6-0.8 of this.
+    (N+1, nv) per grid target and per synergy (at most one per grid target), plus
+    G x (K + M + 16) numbers. Measured peaks on the planar arms (K = 90-360,
+    N = 1000-4000, G = 100-3600) are 0.6-0.8 of this.
     """
-    K, N, G = (count(n, v, 1) for n, v in (("number of signals", n_signals), ("n_steps", n_steps),
-                                            ("grid size", grid_size)))
-    return 8.0 * (N + 1) * nv * (20 * K + 8 * G) + 8.0 * G * (K + 16)
+    K, N, G, M = (count(n, v, 1) for n, v in (("number of signals", n_signals), ("n_steps", n_steps),
+                                               ("grid size", grid_size), ("max synergies", max_synergies)))
+    M = min(M, G)
+    return 8.0 * (N + 1) * nv * (20 * K + 8 * G + 8 * M) + 8.0 * G * (K + M + 16)
 
 
 def synthesize(
@@ -488,7 +490,8 @@ def synthesize(
         check_memory(
             f"synthesis with {exploration.n_signals} signals of {exploration.n_steps} steps and a grid of "
             f"{development.grid_size} targets",
-            synthesis_bytes(robot.nv, exploration.n_signals, exploration.n_steps, development.grid_size),
+            synthesis_bytes(robot.nv, exploration.n_signals, exploration.n_steps, development.grid_size,
+                            development.max_synergies),
             "use fewer exploration signals, steps or grid targets (--n-explore, --steps, --grid)",
         )
     times: dict[str, float] = {}

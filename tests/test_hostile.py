@@ -722,3 +722,14 @@ def test_a_closed_stdout_ends_quietly_after_writing_the_file(good_set: Path, tmp
     assert err == ""
     with np.load(out, allow_pickle=False) as npz:
         assert npz["torques"].shape[0] == 2
+
+
+def test_an_absurd_synergy_cap_stops_at_one_proto_task_per_grid_target() -> None:
+    """--max-synergies 1e9 with an unreachable target error used to pose grid targets twice, without end."""
+    from synergy_pin import signals
+    from synergy_pin.synergies import SynergySet
+
+    arm = sp.Robot.load("planar_arm_2dof")
+    full = SynergySet.explore(arm, signals.lowpass_random(arm, 12, n_steps=100, seed=0))
+    dev = sp.develop(full, target_error=1e-30, max_synergies=10**9, grid_size=9, seed=0)
+    assert dev.synergies.n_synergies == dev.grid.size == 9 and not dev.converged
