@@ -127,8 +127,6 @@ class Workspace:
                 zf.writestr(member, data)
         return str(p)
 
-    npy_bytes = staticmethod(lambda array: npy_bytes(array))
-
     def members(self) -> dict[str, bytes]:
         """The valid set's zip members, by name."""
         with zipfile.ZipFile(self.good) as zf:

@@ -234,16 +234,16 @@ SIGNALS: list[tuple[str, Callable[[Workspace], str], str]] = [
     ("folder", lambda w: w.folder("u.npy"), "is a folder"),
     ("fifo", lambda w: w.fifo("u.npy"), "is a FIFO"),
     ("text-file", lambda w: w.write("u.npy", "1 2 3\n"), "no .npy magic"),
-    ("pickled-objects", lambda w: w.write("u.npy", w.npy_bytes(np.array([{"a": 1}], dtype=object))),
+    ("pickled-objects", lambda w: w.write("u.npy", npy_bytes(np.array([{"a": 1}], dtype=object))),
      "never unpickles"),
-    ("complex", lambda w: w.write("u.npy", w.npy_bytes(np.ones((4, 101, 2), complex))), "holds complex numbers"),
-    ("text-array", lambda w: w.write("u.npy", w.npy_bytes(np.full((4, 101, 2), "x"))), "holds <U1 data"),
-    ("wrong-joint-count", lambda w: w.write("u.npy", w.npy_bytes(np.zeros((4, 101, 3)))), "expected (K, N+1, 2)"),
-    ("one-dimensional", lambda w: w.write("u.npy", w.npy_bytes(np.zeros(10))), "expected (K, N+1, 2)"),
-    ("no-signals", lambda w: w.write("u.npy", w.npy_bytes(np.zeros((0, 101, 2)))), "holds no signals"),
-    ("two-samples", lambda w: w.write("u.npy", w.npy_bytes(np.zeros((4, 2, 2)))), "must be at least 2"),
-    ("nan-torques", lambda w: w.write("u.npy", w.npy_bytes(np.full((4, 101, 2), np.nan))), "contains NaN or inf"),
-    ("truncated", lambda w: w.write("u.npy", w.npy_bytes(np.zeros((4, 101, 2)))[:500]), "holds"),
+    ("complex", lambda w: w.write("u.npy", npy_bytes(np.ones((4, 101, 2), complex))), "holds complex numbers"),
+    ("text-array", lambda w: w.write("u.npy", npy_bytes(np.full((4, 101, 2), "x"))), "holds <U1 data"),
+    ("wrong-joint-count", lambda w: w.write("u.npy", npy_bytes(np.zeros((4, 101, 3)))), "expected (K, N+1, 2)"),
+    ("one-dimensional", lambda w: w.write("u.npy", npy_bytes(np.zeros(10))), "expected (K, N+1, 2)"),
+    ("no-signals", lambda w: w.write("u.npy", npy_bytes(np.zeros((0, 101, 2)))), "holds no signals"),
+    ("two-samples", lambda w: w.write("u.npy", npy_bytes(np.zeros((4, 2, 2)))), "must be at least 2"),
+    ("nan-torques", lambda w: w.write("u.npy", npy_bytes(np.full((4, 101, 2), np.nan))), "contains NaN or inf"),
+    ("truncated", lambda w: w.write("u.npy", npy_bytes(np.zeros((4, 101, 2)))[:500]), "holds"),
     ("header-claims-huge-shape", lambda w: w.write("u.npy", npy_claiming(npy_bytes(np.zeros((4, 101, 2))),
                                                                         (9999999, 99999, 2))),
      "declares shape (9999999, 99999, 2)"),
@@ -399,13 +399,13 @@ for _id, _change, _match in METADATA + ARRAYS:
 
 def _meta_member(w: Workspace, array: np.ndarray) -> str:
     members = w.members()
-    members["metadata.npy"] = w.npy_bytes(array)
+    members["metadata.npy"] = npy_bytes(array)
     return w.zip_of("m.npz", members)
 
 
 def _huge_member(w: Workspace) -> str:
     members = w.members()
-    header = w.npy_bytes(np.array("x" * 4))[:128]  # a valid header of a '<U4' scalar ...
+    header = npy_bytes(np.array("x" * 4))[:128]  # a valid header of a '<U4' scalar ...
     members["metadata.npy"] = header + b" " * (20 * 2**20)  # ... followed by 20 MiB
     return w.zip_of("huge.npz", members, zipfile.ZIP_DEFLATED)
 
@@ -452,12 +452,12 @@ FILES: list[tuple[str, Callable[[Workspace], str], str]] = [
      "Too many levels of symbolic links"),
     ("text-named-npz", lambda w: w.write("t.npz", "hello, I am text\n"), "it is not an .npz (zip) archive"),
     ("empty", lambda w: w.write("e.npz", b""), "it is not an .npz (zip) archive"),
-    ("npy-not-npz", lambda w: w.write("a.npz", w.npy_bytes(np.zeros(3))), "it is not an .npz (zip) archive"),
+    ("npy-not-npz", lambda w: w.write("a.npz", npy_bytes(np.zeros(3))), "it is not an .npz (zip) archive"),
     ("truncated-half", lambda w: w.write("h.npz", w.good.read_bytes()[: w.good.stat().st_size // 2]),
      "corrupt or truncated"),
     ("truncated-100-bytes", lambda w: w.write("h.npz", w.good.read_bytes()[:100]), "corrupt or truncated"),
     ("truncated-central-directory", lambda w: w.write("h.npz", w.good.read_bytes()[:-30]), "corrupt or truncated"),
-    ("foreign-npz", lambda w: w.zip_of("x.npz", {"x.npy": w.npy_bytes(np.zeros(3))}), "missing phi"),
+    ("foreign-npz", lambda w: w.zip_of("x.npz", {"x.npy": npy_bytes(np.zeros(3))}), "missing phi"),
     ("metadata-missing", _drop_member("metadata.npy"), "missing metadata"),
     ("phi-missing", _drop_member("phi.npy"), "missing phi"),
     ("pickled-phi", _replace_member("phi.npy", lambda b: npy_bytes(np.array([object()], dtype=object))),
@@ -534,7 +534,7 @@ case("out/synthesize/same-as-robot", lambda w: ["synthesize", "--robot", w.urdf(
                                                 w.path("arm.urdf")], "it is also an input (--robot)")
 case("out/synthesize/same-as-card", lambda w: ["synthesize", "--robot", w.urdf("arm.urdf", ARM_URDF, card={}), "--out",
                                                w.path("arm.json")], "it is also an input (the robot's model card)")
-case("out/synthesize/same-as-signals", lambda w: ["synthesize", "--signals", w.write("u.npy", w.npy_bytes(np.zeros((4, 101, 2)))),
+case("out/synthesize/same-as-signals", lambda w: ["synthesize", "--signals", w.write("u.npy", npy_bytes(np.zeros((4, 101, 2)))),
                                                   "--out", w.path("u.npy")], "it is also an input (--signals)")
 case("out/solve/same-as-recorded-robot", lambda w: ["solve", "--quiet", "--synergies",
                                                     w.recorded("rec.npz", w.urdf("arm.urdf", ARM_URDF)), *TARGET,
