@@ -40,7 +40,7 @@ from .synthesis import (
     reduce,
     synthesize,
 )
-from .tasks import HandReach, JointReach, Task
+from .tasks import HandReach, Hitting, JointReach, JointViaPoint, Task, ViaPoint
 from .trajectory import Trajectory
 
 __version__ = "0.1.0"
@@ -58,6 +58,9 @@ __all__ = [
     "Task",
     "JointReach",
     "HandReach",
+    "JointViaPoint",
+    "ViaPoint",
+    "Hitting",
     "JointLimits",
     "TorqueLimits",
     # synergies and solving

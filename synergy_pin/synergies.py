@@ -18,7 +18,7 @@ import copy
 import dataclasses
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any, Sequence
+from typing import Any, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -28,11 +28,26 @@ from .exceptions import InvalidInputError
 from .robot import Robot
 from .signals import Signals
 from .solver import Evaluation, Interpolation, ReachSolver, Solution, SolveOptions
+from .solver.reach import Actuation, check_projection
 from .tasks import HandReach, JointReach, Task
+from .tonic import check_tonic, tonic_torque
 from .trajectory import Trajectory
 from .validation import as_float_array, positive
 
-__all__ = ["SynergySet", "tasks_from_targets"]
+__all__ = ["SynergySet", "tasks_from_targets", "MODELS"]
+
+#: Where a solve's synergy mix β comes from: the inverse dynamics D (the paper) or a learned map M̂.
+MODELS = ("dynamics", "learned")
+
+
+@runtime_checkable
+class ActuationModel(Protocol):
+    """What ``solve(..., model="learned", learned_map=...)`` needs: a map checked against the set,
+    giving the actuation that replaces steps 2-3 (see :class:`synergy_pin.learning.LearnedMap`)."""
+
+    def check_set(self, syn: "SynergySet") -> None: ...
+
+    def actuation(self, solver: ReachSolver) -> Actuation: ...
 
 
 def _hand_mode(info: dict[str, Any]) -> str:
@@ -72,7 +87,12 @@ class SynergySet:
     - ``phi``: (K, N+1, nv) synergies [N·m | N];
     - ``theta``: :class:`Trajectory` of K responses, ``q``/``v``/``a`` (K, N+1, nv);
     - ``q0``: (nv,) start posture [rad | m]; ``duration``: T [s];
-    - ``info``: JSON-friendly provenance (exploration parameters, seed, proto-tasks).
+    - ``info``: JSON-friendly provenance (exploration parameters, seed, proto-tasks);
+    - ``tonic``: the postural torque outside the synergies (see :mod:`synergy_pin.tonic`):
+      ``"none"`` (the paper: ``φ_k = D(θ_k)``), ``"ramp"`` or ``"gravity"``
+      (``φ_k = D(θ_k) − τ_tonic(θ_k)``, the phasic part);
+    - ``projection``: the metric in which reaches project their ideal torque onto Φ:
+      ``"l2"`` (the paper) or ``"inertia"`` (see :data:`synergy_pin.solver.reach.PROJECTIONS`).
 
     Build with :meth:`explore` (forward dynamics of given torques) or
     :meth:`from_responses` (inverse dynamics of given trajectories). A set never
@@ -85,6 +105,12 @@ class SynergySet:
     q0: NDArray[np.float64]
     duration: float
     info: dict[str, Any] = field(default_factory=dict)
+    tonic: str = "none"
+    projection: str = "l2"
+
+    def __post_init__(self) -> None:
+        check_tonic(self.tonic)
+        check_projection(self.projection)
 
     # ------------------------------------------------------------ construction
     @classmethod
@@ -96,12 +122,16 @@ class SynergySet:
         duration: float | None = None,
         *,
         info: dict[str, Any] | None = None,
+        tonic: str = "none",
+        projection: str = "l2",
     ) -> "SynergySet":
-        """Full exploration set: Φ0 = ``torques``, Θ0 = their forward dynamics from rest at q0.
+        """Full exploration set: Θ0 = the forward dynamics of ``torques`` from rest at q0,
+        Φ0 = ``torques`` (minus their responses' tonic torque, for ``tonic`` other than ``"none"``).
 
         ``torques``: a :class:`~synergy_pin.signals.Signals` or an array
         (K, N+1, nv) [N·m]; ``duration`` T [s] (default: the signals', else 1 s).
         """
+        check_tonic(tonic)
         meta: dict[str, Any] = dict(info or {})
         start: ArrayLike | None
         u: ArrayLike
@@ -120,15 +150,21 @@ class SynergySet:
         T = positive("duration", T)
         q_start = robot.q0 if start is None else robot.check_configuration("q0", start)
         theta = simulate(robot, u, q_start, T)
-        return cls(robot, u, theta, q_start.copy(), T, meta)
+        tau = tonic_torque(robot, tonic, theta.q, q_start)
+        return cls(robot, u if tau is None else u - tau, theta, q_start.copy(), T, meta, tonic, projection)
 
     @classmethod
     def from_responses(
-        cls, robot: Robot, theta: Trajectory, q0: ArrayLike, *, info: dict[str, Any] | None = None
+        cls, robot: Robot, theta: Trajectory, q0: ArrayLike, *, info: dict[str, Any] | None = None,
+        tonic: str = "none", projection: str = "l2",
     ) -> "SynergySet":
-        """Synergies from responses: Φ = D(Θ) (exact when Θ̇, Θ̈ are exact derivatives)."""
+        """Synergies from responses: Φ = D(Θ) − τ_tonic(Θ) (exact when Θ̇, Θ̈ are exact derivatives)."""
+        start = robot.check_configuration("q0", q0).copy()
         phi = inverse_dynamics(robot, theta.q, theta.v, theta.a)
-        return cls(robot, phi, theta, robot.check_configuration("q0", q0).copy(), theta.duration, dict(info or {}))
+        tau = tonic_torque(robot, check_tonic(tonic), theta.q, start)
+        if tau is not None:
+            phi = phi - tau
+        return cls(robot, phi, theta, start, theta.duration, dict(info or {}), tonic, projection)
 
     def adapt(self, robot: Robot) -> "SynergySet":
         """The same responses Θ on a new body: Φ = D_new(Θ).
@@ -140,7 +176,22 @@ class SynergySet:
         """
         info = dict(self.info)
         info["adapted_from_fingerprint"] = self.robot.fingerprint
-        return SynergySet.from_responses(robot, self.theta, self.q0, info=info)
+        return SynergySet.from_responses(robot, self.theta, self.q0, info=info, tonic=self.tonic, projection=self.projection)
+
+    def with_tonic(self, tonic: str) -> "SynergySet":
+        """The same responses with another tonic mode: each synergy's total actuation
+        ``τ_tonic(θ_k) + φ_k`` is kept, and split again with the new mode."""
+        check_tonic(tonic)
+        if tonic == self.tonic:
+            return self
+        old = tonic_torque(self.robot, self.tonic, self.theta.q, self.q0)
+        new = tonic_torque(self.robot, tonic, self.theta.q, self.q0)
+        total = self.phi if old is None else self.phi + old
+        return dataclasses.replace(self, phi=total if new is None else total - new, tonic=tonic)
+
+    def with_projection(self, projection: str) -> "SynergySet":
+        """The same synergies and responses, projecting in another metric (see ``projection``)."""
+        return dataclasses.replace(self, projection=check_projection(projection))
 
     def with_info(self, **extra: Any) -> "SynergySet":
         """The same set with ``extra`` entries added to ``info`` (the factorisations are shared, not rebuilt)."""
@@ -159,7 +210,7 @@ class SynergySet:
         if sel.min() < -self.n_synergies or sel.max() >= self.n_synergies:
             raise InvalidInputError(f"subset indices must lie in [0, {self.n_synergies}); got {sel.tolist()}")
         info = {**self.info, "subset_of": self.n_synergies}
-        return SynergySet(self.robot, self.phi[sel], self.theta[sel], self.q0, self.duration, info)
+        return SynergySet(self.robot, self.phi[sel], self.theta[sel], self.q0, self.duration, info, self.tonic, self.projection)
 
     # -------------------------------------------------------------- properties
     @property
@@ -181,7 +232,8 @@ class SynergySet:
         Hand targets on ``mode="auto"`` are solved the way the set was developed
         (``info["development"]["mode"]``), else by the arm's redundancy.
         """
-        return ReachSolver(self.robot, self.phi, self.theta, self.q0, self.duration, hand_mode=_hand_mode(self.info))
+        return ReachSolver(self.robot, self.phi, self.theta, self.q0, self.duration, hand_mode=_hand_mode(self.info),
+                           tonic=self.tonic, projection=self.projection)
 
     # ------------------------------------------------------------------ solving
     def solve(
@@ -196,6 +248,8 @@ class SynergySet:
         torque_limits: bool = True,
         criterion: str = "norm",
         options: SolveOptions | None = None,
+        model: str = "dynamics",
+        learned_map: Any = None,
     ) -> Solution:
         """Solve one reach from ``q0``: a :class:`~synergy_pin.tasks.Task`, or a joint
         target (nv,) [rad | m], or a hand target (3,) [m].
@@ -208,7 +262,14 @@ class SynergySet:
           and the torques within the URDF effort limits (both on by default; they
           change nothing when they are not reached);
         - ``criterion``: how hand-space solves choose among redundant solutions;
-        - ``options``: all of these as one :class:`~synergy_pin.solver.SolveOptions`.
+        - ``options``: all of these as one :class:`~synergy_pin.solver.SolveOptions`;
+        - ``model``: where β comes from: ``"dynamics"`` (the paper, β = Φ⁺D(Θα)) or
+          ``"learned"``: β = M̂(α) from ``learned_map``, a
+          :class:`~synergy_pin.learning.LearnedMap` fitted for this set on observed
+          trials only; the inverse dynamics D is then never called.
+
+        ``task`` may be any :class:`~synergy_pin.tasks.Task`, including via-points and
+        hitting (:mod:`synergy_pin.tasks.via`).
         """
         opts = options or SolveOptions(verify, joint_limits, torque_limits, refine, criterion=criterion)
         if task is not None:
@@ -219,12 +280,12 @@ class SynergySet:
                     f"solve() takes a Task (JointReach, HandReach, ...), got {type(task).__name__}; "
                     "for arrays use q_target=... or ee_target=..."
                 )
-            return self.solver.solve([task], opts)[0]
+            return self._solve([task], opts, model, learned_map)[0]
         if q_target is not None and np.ndim(q_target) != 1:
             raise InvalidInputError(f"q_target must be one posture ({self.robot.nv},); use solve_many for several")
         if ee_target is not None and np.ndim(ee_target) != 1:
             raise InvalidInputError("ee_target must be one point; use solve_many for several")
-        return self.solve_many(q_targets=q_target, ee_targets=ee_target, options=opts)[0]
+        return self.solve_many(q_targets=q_target, ee_targets=ee_target, options=opts, model=model, learned_map=learned_map)[0]
 
     def solve_many(
         self,
@@ -238,10 +299,12 @@ class SynergySet:
         torque_limits: bool = True,
         criterion: str = "norm",
         options: SolveOptions | None = None,
+        model: str = "dynamics",
+        learned_map: Any = None,
     ) -> list[Solution]:
         """Solve M reaches in batches: tasks, or joint targets (M, nv), or hand targets (M, 3) [m].
 
-        The options are those of :meth:`solve`.
+        The options (and ``model``, ``learned_map``) are those of :meth:`solve`.
         """
         opts = options or SolveOptions(verify, joint_limits, torque_limits, refine, criterion=criterion)
         if tasks is None:
@@ -254,6 +317,22 @@ class SynergySet:
         bad = [type(t).__name__ for t in tasks if not isinstance(t, Task)]
         if bad:
             raise InvalidInputError(f"solve_many() takes Task objects, got {bad[0]}")
+        return self._solve(tasks, opts, model, learned_map)
+
+    def _solve(self, tasks: Sequence[Task], opts: SolveOptions, model: str, learned_map: Any) -> list[Solution]:
+        """The steps for every task, with D (the paper) or with a learned map instead."""
+        if model not in MODELS:
+            raise InvalidInputError(f"model {model!r} is unknown; choose one of {', '.join(MODELS)}")
+        if model == "learned":
+            if not isinstance(learned_map, ActuationModel):
+                raise InvalidInputError(
+                    "model='learned' needs learned_map=a LearnedMap for this set (synergy_pin.learning.learn_map, "
+                    "or load one with synergy_pin.learning.load_map)"
+                )
+            learned_map.check_set(self)
+            return self.solver.solve(tasks, opts, actuation=learned_map.actuation(self.solver), controller="learned")
+        if learned_map is not None:
+            raise InvalidInputError("learned_map is used only with model='learned'")
         return self.solver.solve(tasks, opts)
 
     def evaluate(

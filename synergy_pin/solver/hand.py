@@ -32,7 +32,7 @@ from ..robot import Robot
 from .bounds import SampledBounds
 from .qp import compress_equalities
 
-__all__ = ["CRITERIA", "HandSolve", "hand_metric", "solve_hand", "solve_hand_batch"]
+__all__ = ["CRITERIA", "HandSolve", "hand_metric", "min_metric_solution", "solve_hand", "solve_hand_batch"]
 
 #: Redundancy criteria: the metric W of ``αᵀWα`` that picks among hand-space solutions.
 #:
@@ -77,7 +77,7 @@ def _hand(robot: Robot, data: pin.Data, q: NDArray[np.float64], axes: list[int])
     return data.oMf[robot.ee_frame_id].translation[axes].copy(), J[axes]
 
 
-def _min_metric(A: NDArray[np.float64], b: NDArray[np.float64], Winv_half: NDArray[np.float64] | None) -> NDArray[np.float64]:
+def min_metric_solution(A: NDArray[np.float64], b: NDArray[np.float64], Winv_half: NDArray[np.float64] | None) -> NDArray[np.float64]:
     """argmin αᵀWα s.t. A α = b, with ``Winv_half`` = W^{-1/2} (``None``: W = I)."""
     if Winv_half is None:
         return np.linalg.lstsq(A, b, rcond=None)[0]
@@ -110,7 +110,7 @@ def _restore(
         A = np.vstack([J @ delta_T, C_rest])
         b = np.concatenate([p_star - p, d_rest - C_rest @ alpha])
         Ac, bc = compress_equalities(A, b, rtol)
-        trial = alpha + _min_metric(Ac, bc, Winv_half)
+        trial = alpha + min_metric_solution(Ac, bc, Winv_half)
         p_t, J_t = _hand(robot, data, q0 + delta_T @ trial, axes)
         e_t = float(np.linalg.norm(p_star - p_t))
         if not e_t < err:
@@ -166,7 +166,7 @@ def solve_hand(
         A = np.vstack([JD, C_rest])
         b = np.concatenate([p_star - p + JD @ alpha, d_rest])
         Ac, bc = compress_equalities(A, b, rtol)
-        cand = _min_metric(Ac, bc, Winv_half)
+        cand = min_metric_solution(Ac, bc, Winv_half)
         if bounds is not None and bounds.worst(cand) is not None:
             res = bounds.solve(W, np.zeros(alpha.size), Ac, bc, cand)
             if res.x is None:
@@ -195,8 +195,8 @@ def solve_hand(
     alpha, p, J, err = _restore(robot, data, q0, delta_T, C_rest, d_rest, p_star, axes, alpha, p, J, err, Winv_half, rtol, tol, 10)
     if not err < max(1e-9, tol) and not best_fit:
         raise UnreachableTargetError(
-            f"the responses cannot put the hand at {np.round(np.asarray(p_target, dtype=float), 6).tolist()} m "
-            f"(closest {err:.3g} m after {it} iterations); pick a target inside the workspace, or solve it "
+            f"hand target {np.round(np.asarray(p_target, dtype=float), 6).tolist()} m is out of reach of this set's "
+            f"responses (closest {err:.3g} m after {it} iterations); pick a target inside the workspace, or solve it "
             "through an inverse-kinematics posture (HandReach(..., mode='posture'))",
             target=np.asarray(p_target, dtype=float).tolist(), miss=err,
         )

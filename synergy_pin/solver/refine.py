@@ -83,6 +83,14 @@ class RefineTargets:
             out[j, 3 : 3 + nv] = self.scale[idx[j], None] * vT[j]
         return out
 
+    def residual_path(self, robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64], idx: NDArray[np.intp]) -> NDArray[np.float64]:
+        """Residuals of whole simulated paths ``q``, ``v`` (len(idx), N+1, nv): here, of their final states.
+
+        Refinement calls this one; targets with conditions inside the movement
+        (via-points, :mod:`synergy_pin.solver.paths`) override it.
+        """
+        return self.residual(robot, q[:, -1], v[:, -1], idx)
+
 
 @dataclass(frozen=True)
 class Refinement:
@@ -123,19 +131,27 @@ def refine(
     joint_limits: JointLimits | None,
     tol: float = DEFAULT_TOL,
     max_iter: int = 8,
+    tonic: NDArray[np.float64] | None = None,
 ) -> Refinement:
     """Refine M mixes ``beta0`` (M, K) whose open-loop simulation is ``forward0``.
 
-    ``torque``: bounds on Φβ (``None``: unbounded); ``joint_limits``: bounds on the
-    simulated path (``None``: unbounded). Returns the best iterate of each reach.
+    ``torque``: bounds on the actuation (``None``: unbounded); ``joint_limits``: bounds on
+    the simulated path (``None``: unbounded); ``tonic``: (M, N+1, nv) [N·m] tonic torques
+    added to each mix (the actuation is ``τ_tonic + Φβ``; ``None``: zero). Returns the
+    best iterate of each reach.
     """
+
+    def actuation(b: NDArray[np.float64], rows: NDArray[np.intp]) -> NDArray[np.float64]:
+        u = combine(b, phi)
+        return u if tonic is None else u + tonic[rows]
+
     M, K = beta0.shape
     nv = robot.nv
     gram = _gram(phi, duration)
     all_idx = np.arange(M)
     beta = beta0.copy()
     traj_q, traj_v, traj_a = forward0.q.copy(), forward0.v.copy(), forward0.a.copy()
-    r = targets.residual(robot, traj_q[:, -1], traj_v[:, -1], all_idx)
+    r = targets.residual_path(robot, traj_q, traj_v, all_idx)
     rn = np.linalg.norm(r, axis=1)
     r_open = rn.copy()
     iters = np.zeros(M, dtype=np.int64)
@@ -152,11 +168,11 @@ def refine(
         if jac_idx.size:
             eps = _fd_steps(phi, beta[jac_idx])
             pert = beta[jac_idx][:, None, :] + eps[:, :, None] * np.eye(K)[None]
-            sim = simulate(robot, combine(pert.reshape(-1, K), phi), q0, duration)
+            sim = simulate(robot, actuation(pert.reshape(-1, K), np.repeat(jac_idx, K)), q0, duration)
             fq = sim.q.reshape(jac_idx.size, K, *sim.q.shape[1:])
             fv = sim.v.reshape(jac_idx.size, K, *sim.v.shape[1:])
             for row, i in enumerate(jac_idx):
-                ri = targets.residual(robot, fq[row, :, -1], fv[row, :, -1], np.full(K, i))
+                ri = targets.residual_path(robot, fq[row], fv[row], np.full(K, i))
                 Jr = (ri - r[i][None, :]).T / eps[row][None, :]  # (R, K)
                 Sq = (fq[row] - traj_q[i][None]) / eps[row][:, None, None]  # (K, N+1, nv)
                 S_cache[int(i)] = (Jr, np.ascontiguousarray(Sq.transpose(1, 2, 0)))
@@ -166,9 +182,11 @@ def refine(
             Jr, Sq = S_cache[int(i)]
             if np.isnan(lam[i]):
                 lam[i] = 1e-6 * np.trace(Jr.T @ Jr) / max(np.trace(gram), 1e-300)
-            cand[row] = beta[i] + _lm_step(Jr, r[i], gram, lam[i], beta[i], phi, torque, Sq, traj_q[i], joint_limits, duration)
-        sim = simulate(robot, combine(cand, phi), q0, duration)
-        rc = targets.residual(robot, sim.q[:, -1], sim.v[:, -1], active)
+            offset = None if tonic is None else tonic[i]
+            cand[row] = beta[i] + _lm_step(Jr, r[i], gram, lam[i], beta[i], phi, torque, Sq, traj_q[i], joint_limits,
+                                           duration, offset)
+        sim = simulate(robot, actuation(cand, active), q0, duration)
+        rc = targets.residual_path(robot, sim.q, sim.v, active)
         rcn = np.linalg.norm(rc, axis=1)
         for row, i in enumerate(active):
             iters[i] += 1
@@ -210,8 +228,12 @@ def _lm_step(
     q_sim: NDArray[np.float64],
     joint_limits: JointLimits | None,
     duration: float,
+    tonic: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
-    """δβ of one damped Gauss–Newton step, inside the torque and (linearised) joint limits."""
+    """δβ of one damped Gauss–Newton step, inside the torque and (linearised) joint limits.
+
+    ``tonic`` (N+1, nv): the tonic torque added to Φβ (its limits apply to the sum).
+    """
     P = Jr.T @ Jr + lam * gram
     q = Jr.T @ r
     free = np.linalg.solve(P, -q)
@@ -220,7 +242,7 @@ def _lm_step(
     if torque is not None:
         R = torque.bounds.R
         parts_R.append(R)
-        parts_c.append(np.einsum("snk,k->sn", R, beta))
+        parts_c.append(np.einsum("snk,k->sn", R, beta) + (0.0 if tonic is None else tonic))
         parts_lo.append(np.broadcast_to(torque.bounds.lo, (n1, nv)))
         parts_hi.append(np.broadcast_to(torque.bounds.hi, (n1, nv)))
     if joint_limits is not None and not joint_limits.is_empty:
