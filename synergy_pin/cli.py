@@ -172,8 +172,10 @@ def _check_arguments(args: argparse.Namespace) -> None:
         count("--steps", args.steps, 2)
         count("--grid", args.grid, 4)
     if args.command in ("solve", "replay"):
-        _targets(args)
+        _via_options(args, _targets(args)[1])
         _solve_options(args)
+    if args.command == "learn":
+        count("--trials", args.trials, 1)
     if args.command == "replay":
         positive("--fps", args.fps)
         if args.serve_for is not None and args.serve_for < 0:
@@ -183,10 +185,10 @@ def _check_arguments(args: argparse.Namespace) -> None:
 def _inputs(args: argparse.Namespace, robot: Any = None) -> dict[str, str]:
     """The files a command reads, none of which an output may overwrite."""
     found: dict[str, str] = {}
-    for option in ("synergies", "robot", "signals"):
+    for option in ("synergies", "robot", "signals", "learned_map"):
         value = getattr(args, option, None)
         if value and os.path.isfile(value):
-            found[f"--{option}"] = value
+            found["--" + option.replace("_", "-")] = value
     if robot is not None:
         if robot.urdf_path:
             found["the robot's URDF"] = robot.urdf_path
@@ -261,15 +263,8 @@ def _targets(args: argparse.Namespace) -> tuple[list[list[float]], list[list[flo
     return ee, jt
 
 
-def _solve_requested(args: argparse.Namespace) -> tuple[Any, list[Any]]:
-    """Load ``--synergies`` (with ``--robot``/``--adapt``) and solve every requested target."""
-    from .storage import load
-    from .tasks import HandReach, JointReach
-
-    from .tasks import Hitting, ViaPoint
-
-    ee, jt = _targets(args)
-    options = _solve_options(args)
+def _via_options(args: argparse.Namespace, jt: list[list[float]]) -> tuple[Any, Any, Any]:
+    """``--via``, ``--via-time`` and ``--final-velocity``, checked against each other and the targets."""
     via, t_via, vel = getattr(args, "via", None), getattr(args, "via_time", None), getattr(args, "final_velocity", None)
     if (via is None) != (t_via is None):
         raise InvalidInputError("--via and --via-time go together: give the via-point and when to pass it")
@@ -279,6 +274,19 @@ def _solve_requested(args: argparse.Namespace) -> tuple[Any, list[Any]]:
         raise InvalidInputError(f"--via takes 2 or 3 coordinates in metres, got {len(via)}")
     if vel is not None and len(vel) not in (2, 3):
         raise InvalidInputError(f"--final-velocity takes 2 or 3 components in m/s, got {len(vel)}")
+    return via, t_via, vel
+
+
+def _solve_requested(args: argparse.Namespace) -> tuple[Any, list[Any]]:
+    """Load ``--synergies`` (with ``--robot``/``--adapt``) and solve every requested target."""
+    from .storage import load
+    from .tasks import HandReach, JointReach
+
+    from .tasks import Hitting, ViaPoint
+
+    ee, jt = _targets(args)
+    options = _solve_options(args)
+    via, t_via, vel = _via_options(args, jt)
     robot = _load_robot(args) if args.robot else None
     syn = load(args.synergies, robot, adapt=args.adapt)
     if via is not None:
@@ -288,7 +296,7 @@ def _solve_requested(args: argparse.Namespace) -> tuple[Any, list[Any]]:
     else:
         hand = [HandReach(p, mode=args.hand_mode) for p in ee]
     tasks = hand + [JointReach(q) for q in jt]
-    if getattr(args, "learned_map", None):
+    if getattr(args, "learned_map", None) is not None:
         from .learning import load_map
 
         lmap = load_map(args.learned_map, syn)
@@ -402,12 +410,10 @@ def _cmd_learn(args: argparse.Namespace) -> int:
     from .fileio import check_writable
     from .learning import learn_map, save_map
     from .storage import load
-    from .validation import count
-
-    count("--trials", args.trials, 1)
-    out = check_writable(args.out)
+    out = check_writable(args.out, inputs=_inputs(args))
     robot = _load_robot(args) if args.robot else None
     syn = load(args.synergies, robot)
+    check_writable(out, inputs=_inputs(args, syn.robot))
     if args.trials < syn.n_synergies:
         raise InvalidInputError(f"--trials must be at least the set's {syn.n_synergies} synergies (its first data)")
     progress.status(f"learning M: a -> b for {syn.n_synergies} synergies from {args.trials} observed trials")
@@ -559,7 +565,7 @@ def build_parser() -> argparse.ArgumentParser:
         "with the set's identity and used by 'solve --learned-map'.",
     )
     ln.add_argument("--synergies", required=True, metavar="FILE.npz", help="a set written by 'synergy-pin synthesize'")
-    ln.add_argument("--trials", type=int, default=500, metavar="N", help="observed trials, the set's own synergies included (default: 500)")
+    ln.add_argument("--trials", type=_int, default=500, metavar="N", help="observed trials, the set's own synergies included (default: 500)")
     ln.add_argument("--kind", choices=["linear", "gp"], default="gp", help="estimator (default: gp, linear plus a Gaussian process)")
     ln.add_argument("--out", required=True, metavar="MAP.npz", help="where to write the learned map")
     _add_robot(ln, default=None)

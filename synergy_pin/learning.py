@@ -52,7 +52,6 @@ import datetime as _dt
 import hashlib
 import json
 import os
-import zipfile
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -63,7 +62,7 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from .dynamics import simulate
-from .exceptions import FingerprintMismatchError, InvalidInputError, SimulationError, SynergyFileError
+from .exceptions import FingerprintMismatchError, InvalidInputError, SimulationError, SynergyFileError, SynergyPinError
 from .fileio import atomic_path, check_writable, to_jsonable
 from .kinematics import sample_workspace
 from .solver.kernels import combine
@@ -466,39 +465,69 @@ def save_map(lmap: LearnedMap, path: str | os.PathLike[str]) -> Path:
     return target
 
 
-def load_map(path: str | os.PathLike[str], syn: SynergySet | None = None) -> LearnedMap:
-    """Read a learned map; with ``syn``, refuse one learned for another set (:class:`FingerprintMismatchError`)."""
-    p = Path(path)
-    if not p.is_file():
-        raise SynergyFileError(f"learned-map file '{p}' does not exist")
+def _map_metadata(p: Path, raw: NDArray[Any]) -> dict[str, Any]:
+    """The learned map's JSON metadata, with the type of every field :func:`load_map` reads checked."""
+    if raw.dtype.kind != "U" or raw.ndim != 0:
+        raise SynergyFileError(f"'{p}': its metadata is not one JSON string")
     try:
-        with np.load(p, allow_pickle=False) as npz:
-            missing = [k for k in ("alpha", "beta", "misfit", "probe", "scales", "features", "metadata") if k not in npz.files]
-            if missing:
-                raise SynergyFileError(f"'{p}' is not a synergy-pin learned map (missing {', '.join(missing)})")
-            alpha, beta, misfit, scales, features = (
-                np.asarray(npz[k], dtype=float) for k in ("alpha", "beta", "misfit", "scales", "features"))
-            probe = np.asarray(npz["probe"], dtype=bool)
-            meta = json.loads(str(npz["metadata"][()]))
-    except SynergyFileError:
-        raise
-    except (zipfile.BadZipFile, EOFError, ValueError, OSError, KeyError, json.JSONDecodeError) as exc:
-        raise SynergyFileError(f"'{p}' is corrupt or not a learned map ({type(exc).__name__}: {exc})") from None
+        meta = json.loads(str(raw[()]))
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise SynergyFileError(f"'{p}' has unreadable metadata ({type(exc).__name__})") from None
     if not isinstance(meta, dict) or meta.get("format") != MAP_FORMAT:
         raise SynergyFileError(f"'{p}' is not a synergy-pin learned map")
-    if meta.get("format_version") != MAP_FORMAT_VERSION:
-        raise SynergyFileError(f"'{p}' has learned-map format version {meta.get('format_version')}; this synergy-pin "
+    version = meta.get("format_version")
+    if version != MAP_FORMAT_VERSION or isinstance(version, bool):
+        raise SynergyFileError(f"'{p}' has learned-map format version {version!r:.20}; this synergy-pin "
                                f"reads version {MAP_FORMAT_VERSION}")
+    number = lambda v: isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)  # noqa: E731
+    checks = (
+        ("n_synergies", lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1, "an integer >= 1"),
+        ("set_identity", lambda v: isinstance(v, str), "a string"),
+        ("kind", lambda v: isinstance(v, str), "a string"),
+        ("gp_theta", lambda v: v is None or (isinstance(v, list) and all(number(x) for x in v)), "null or numbers"),
+        ("info", lambda v: isinstance(v, dict), "a mapping"),
+    )
+    for name, ok, expected in checks:
+        if name == "info" and name not in meta:
+            continue
+        if name not in meta or not ok(meta[name]):
+            raise SynergyFileError(f"'{p}': metadata field '{name}' must be {expected}; the file is damaged "
+                                   "or was not written by synergy-pin")
+    return meta
+
+
+def load_map(path: str | os.PathLike[str], syn: SynergySet | None = None) -> LearnedMap:
+    """Read a learned map; with ``syn``, refuse one learned for another set (:class:`FingerprintMismatchError`)."""
+    from .npyio import read_npz
+
+    p = Path(path)
+    names = ("alpha", "beta", "misfit", "probe", "scales", "features", "metadata")
+    raw = read_npz(p, names, what="learned map", error=SynergyFileError, caps={"metadata": 16 * 2**20})
+    meta = _map_metadata(p, raw.pop("metadata"))
+    for k, a in raw.items():
+        if a.dtype.kind not in ("b" if k == "probe" else "fiu") or a.dtype.kind == "f" and np.isnan(a).any():
+            raise SynergyFileError(f"'{p}': array {k} holds {a.dtype} data that is not a learned map's")
+    alpha, beta, misfit, scales, features = (np.asarray(raw[k], dtype=float)
+                                             for k in ("alpha", "beta", "misfit", "scales", "features"))
+    probe = np.asarray(raw["probe"], dtype=bool)
     K = int(meta["n_synergies"])
     if (alpha.shape != beta.shape or alpha.ndim != 2 or alpha.shape[1] != K or features.ndim != 2
             or features.shape[1] != K or scales.shape != (3, max(K, features.shape[0]))):
         raise SynergyFileError(f"'{p}': arrays do not match a map for {K} synergies")
+    if not (np.all(np.isfinite(alpha)) and np.all(np.isfinite(beta)) and np.all(np.isfinite(features))
+            and np.all(np.isfinite(scales))):
+        raise SynergyFileError(f"'{p}': the map's arrays hold NaN or inf")
     theta = meta.get("gp_theta")
     if probe.shape != misfit.shape:
         raise SynergyFileError(f"'{p}': probe flags do not match the trials")
-    lmap = fit_map(TrialData(beta, alpha, misfit, probe), str(meta["set_identity"]), features, str(meta["kind"]),
-                   info=dict(meta.get("info", {})), gp_theta=None if theta is None else np.asarray(theta, dtype=float),
-                   scales=scales)
+    try:
+        lmap = fit_map(TrialData(beta, alpha, misfit, probe), str(meta["set_identity"]), features, str(meta["kind"]),
+                       info=dict(meta.get("info", {})), gp_theta=None if theta is None else np.asarray(theta, dtype=float),
+                       scales=scales)
+    except SynergyPinError:
+        raise
+    except (np.linalg.LinAlgError, ValueError, IndexError) as exc:  # trials a real map never holds
+        raise SynergyFileError(f"'{p}': the map cannot be rebuilt from its trials ({type(exc).__name__}: {exc})") from None
     if meta["kind"] == "gp" and theta is not None and lmap.gp_theta is None:  # pragma: no cover - corrupt file
         raise SynergyFileError(f"'{p}': its GP part could not be rebuilt")
     if syn is not None:

@@ -77,6 +77,9 @@ class Workspace:
         self.good.write_bytes(good_set.read_bytes())
         self.out = tmp / "out.npz"  # the usual output path, holding an earlier result
         self.out.write_bytes(EARLIER)
+        self.map = tmp / "map.npz"  # a learned map of the set, when the fixture made one
+        if (good_set.parent / "map.npz").is_file():
+            self.map.write_bytes((good_set.parent / "map.npz").read_bytes())
 
     def path(self, name: str) -> str:
         return str(self.tmp / name)
@@ -111,6 +114,17 @@ class Workspace:
         p = self.tmp / name
         with open(p, "wb") as fh:
             np.savez(fh, **arrays, metadata=np.array(text))
+        return str(p)
+
+    def learned_map(self, name: str, change: Callable[[dict[str, Any], dict[str, Any]], Any]) -> str:
+        """A copy of the learned map after ``change(arrays, meta)`` (as :meth:`synergy_file`)."""
+        with np.load(self.map, allow_pickle=False) as npz:
+            arrays = {k: npz[k] for k in npz.files}
+        meta = json.loads(str(arrays.pop("metadata")[()]))
+        raw = change(arrays, meta)
+        p = self.tmp / name
+        with open(p, "wb") as fh:
+            np.savez(fh, **arrays, metadata=np.array(raw if isinstance(raw, str) else json.dumps(meta)))
         return str(p)
 
     def recorded(self, name: str, source: str) -> str:

@@ -482,6 +482,53 @@ case("file/device-copy-of-null", lambda w: ["info", w.device("set.npz.dev", 1, 3
 case("file/fingerprint-mismatch", lambda w: solve(w, None, *TARGET, "--robot", w.urdf("heavy.urdf", ARM_URDF.replace(
     '<mass value="1.4"/>', '<mass value="2.0"/>')), "--end-effector", "hand"), "dynamics fingerprint")
 
+# ============================================================ learned maps
+MAPS: list[tuple[str, Callable[[Workspace], str], str]] = [
+    ("missing", lambda w: w.path("nomap.npz"), "does not exist"),
+    ("folder", lambda w: w.folder("map.d"), "is a folder"),
+    ("fifo", lambda w: w.fifo("map.fifo"), "is a FIFO"),
+    ("text-file", lambda w: w.write("m.npz", "not a map\n"), "is not a learned map: it is not an .npz (zip) archive"),
+    ("truncated", lambda w: w.write("m.npz", w.map.read_bytes()[:300]), "corrupt or truncated"),
+    ("a-synergy-set", lambda w: str(w.good), "is not a synergy-pin learned map (missing alpha"),
+    ("other-format", lambda w: w.learned_map("m.npz", _set(["format"], "x")), "is not a synergy-pin learned map"),
+    ("version-2", lambda w: w.learned_map("m.npz", _set(["format_version"], 2)), "learned-map format version 2"),
+    ("metadata-deep", lambda w: w.learned_map("m.npz", lambda a, m: '{"a":' + "[" * 100_000 + "]" * 100_000 + "}"),
+     "unreadable metadata"),
+    ("n-synergies-text", lambda w: w.learned_map("m.npz", _set(["n_synergies"], "4")),
+     "'n_synergies' must be an integer >= 1"),
+    ("n-synergies-missing", lambda w: w.learned_map("m.npz", _set(["n_synergies"], _DELETE)),
+     "'n_synergies' must be an integer >= 1"),
+    ("identity-number", lambda w: w.learned_map("m.npz", _set(["set_identity"], 5)), "'set_identity' must be a string"),
+    ("kind-unknown", lambda w: w.learned_map("m.npz", _set(["kind"], "oracle")), "learned-map kind 'oracle' is unknown"),
+    ("gp-theta-text", lambda w: w.learned_map("m.npz", _set(["gp_theta"], ["a"])), "'gp_theta' must be null or numbers"),
+    ("info-a-list", lambda w: w.learned_map("m.npz", _set(["info"], [1])), "'info' must be a mapping"),
+    ("alpha-nan", lambda w: w.learned_map("m.npz", _array("alpha", lambda x: x * np.nan)), "array alpha holds"),
+    ("probe-floats", lambda w: w.learned_map("m.npz", _array("probe", lambda x: x.astype(float))), "array probe holds"),
+    ("alpha-wrong-width", lambda w: w.learned_map("m.npz", _array("alpha", lambda x: x[:, :-1])),
+     "arrays do not match a map for"),
+    ("pickled-member", lambda w: (lambda m: w.zip_of("m.npz", {**m, "alpha.npy": npy_bytes(np.array([None]))}))(
+        _members(w.map)), "never unpickles"),
+]
+
+
+def _members(path: Path) -> dict[str, bytes]:
+    with zipfile.ZipFile(path) as zf:
+        return {n: zf.read(n) for n in zf.namelist()}
+
+
+for _id, _make, _match in MAPS:
+    case(f"map/solve/{_id}", lambda w, m=_make: solve(w, None, *TARGET, "--learned-map", m(w)), _match)
+case("args/learn/trials-zero", lambda w: ["learn", "--synergies", str(w.good), "--trials", "0", "--out", str(w.out)],
+     "--trials must be at least 1")
+case("args/learn/trials-text", lambda w: ["learn", "--synergies", str(w.good), "--trials", "many", "--out", str(w.out)],
+     "invalid int value: 'many'")
+case("args/learn/trials-below-the-set", lambda w: ["learn", "--synergies", str(w.good), "--trials", "2", "--out",
+                                                   str(w.out)], "--trials must be at least the set's 4 synergies")
+case("args/learn/kind-unknown", lambda w: ["learn", "--synergies", str(w.good), "--kind", "oracle", "--out", str(w.out)],
+     "invalid choice: 'oracle'")
+case("args/learn/seed-negative", lambda w: ["learn", "--synergies", str(w.good), "--seed=-1", "--out", str(w.out)],
+     "--seed must be a non-negative integer")
+
 # ================================================================ 5. outputs
 
 
@@ -512,6 +559,7 @@ COMMANDS: dict[str, Callable[[Workspace, str], list[str]]] = {
     "solve": lambda w, o: ["solve", "--quiet", "--synergies", str(w.good), *TARGET, "--out", o],
     "replay": lambda w, o: ["replay", "--quiet", "--synergies", str(w.good), *TARGET, "--html", o],
     "adapt": lambda w, o: ["adapt", "--quiet", "--synergies", str(w.good), "--robot", "planar_arm_2dof", "--out", o],
+    "learn": lambda w, o: ["learn", "--quiet", "--synergies", str(w.good), "--trials", "8", "--kind", "linear", "--out", o],
 }
 for _id, _make, _match, _root in OUTPUT_TARGETS:
     for _cmd, _argv in COMMANDS.items():
@@ -528,6 +576,11 @@ case("out/solve/symlink-to-synergies", lambda w: ["solve", "--quiet", "--synergi
 case("out/solve/synergies-through-a-symlink", lambda w: ["solve", "--quiet", "--synergies",
                                                          w.symlink("alias.npz", str(w.good)), *TARGET, "--out", str(w.good)],
      "it is also an input (--synergies)")
+case("out/learn/same-as-synergies", lambda w: ["learn", "--synergies", str(w.good), "--trials", "8", "--out", str(w.good)],
+     "it is also an input (--synergies)")
+case("out/solve/same-as-learned-map", lambda w: ["solve", "--quiet", "--synergies", str(w.good), "--learned-map",
+                                                 str(w.map), *TARGET, "--out", str(w.map)],
+     "it is also an input (--learned-map)")
 case("out/adapt/same-as-robot", lambda w: ["adapt", "--synergies", str(w.good), "--robot", w.urdf("arm.urdf", ARM_URDF),
                                            "--out", w.path("arm.urdf")], "it is also an input (--robot)")
 case("out/synthesize/same-as-robot", lambda w: ["synthesize", "--robot", w.urdf("arm.urdf", ARM_URDF), "--out",
@@ -554,7 +607,7 @@ def test_the_catalogue_is_large_enough() -> None:
     assert len(ids) == len(set(ids)), "duplicate case ids"
     assert len(CASES) >= 150, len(CASES)
     boundaries = {c.id.split("/")[0] for c in CASES}
-    assert {"urdf", "urdf-recorded", "card", "args", "file", "out"} <= boundaries
+    assert {"urdf", "urdf-recorded", "card", "args", "file", "map", "out"} <= boundaries
 
 
 @pytest.fixture(scope="module")
@@ -566,6 +619,9 @@ def good_set(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = Path(tmp_path_factory.mktemp("good")) / "set.npz"
     sp.save(result.synergies, path)
     assert sp.load(path).n_synergies == 4
+    from synergy_pin.learning import learn_map, save_map
+
+    save_map(learn_map(result.synergies, 8, seed=0, kind="linear"), path.parent / "map.npz")
     return path
 
 
