@@ -70,7 +70,7 @@ from .solver.projection import within_torque_limits
 from .solver.reach import ReachSolver, SolveOptions
 from .solver.steps import Interpolation, Projection
 from .synergies import SynergySet
-from .validation import count
+from .validation import count, seed as check_seed
 
 __all__ = [
     "KINDS",
@@ -410,6 +410,7 @@ def learn_map(
     """
     K = syn.n_synergies
     count("number of trials", trials, K)
+    check_seed(seed)
     count("goals per round", goals, 1)
     count("practice steps", steps, 1)
     if kind not in KINDS:

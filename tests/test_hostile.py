@@ -664,7 +664,7 @@ def test_hostile_input_as_a_process(c: Case, good_set: Path, tmp_path: Path) -> 
 # ======================================================= the API's boundaries
 def _api_cases() -> list[tuple[str, Callable[[Any], Any], str]]:
     """(id, a call given the fixtures, expected message): each must raise one of the package's errors."""
-    from synergy_pin import comparison, kinematics, signals, synthesis
+    from synergy_pin import comparison, kinematics, learning, signals, synthesis
     from synergy_pin.tasks.sets import reach_targets
 
     cases: list[tuple[str, Callable[[Any], Any], str]] = [
@@ -730,6 +730,7 @@ def _api_cases() -> list[tuple[str, Callable[[Any], Any], str]]:
         ("inverse_kinematics", lambda f, s: kinematics.inverse_kinematics(f.arm, [0.1, 0.45], seed=s)),
         ("reach_targets", lambda f, s: reach_targets(f.arm, 4, seed=s)),
         ("random_subsets", lambda f, s: comparison.random_subsets(10, 3, 2, seed=s)),
+        ("learn_map", lambda f, s: learning.learn_map(f.syn, 8, seed=s, kind="linear")),
     ]
     for name, call in seeded:
         for label, bad in (("negative", -1), ("fraction", 1.5), ("text", "0"), ("bool", True)):
