@@ -20,6 +20,7 @@ import datetime as _dt
 import json
 import math
 import os
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -27,7 +28,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from .exceptions import FingerprintMismatchError, InvalidInputError, RobotLoadError, SynergyFileError
+from .exceptions import FingerprintMismatchError, InvalidInputError, RobotLoadError, SynergyFileError, SynergyPinWarning
 from .fileio import atomic_path, check_writable, to_jsonable
 from .npyio import read_npz
 from .robot import Robot
@@ -368,13 +369,15 @@ def _check_metadata(p: Path, meta: dict[str, Any], arrays: dict[str, NDArray[np.
 def _robot_from_meta(path: Path, meta: dict[str, Any]) -> Robot:
     rec = meta["robot"]
     try:
-        return Robot.load(
-            rec["source"],
-            end_effector=rec.get("end_effector"),
-            locked_joints=rec.get("locked_joints", []),
-            q0=meta["q0"],
-            workspace_span=rec.get("workspace_span"),
-        )
+        with warnings.catch_warnings():  # its load findings were shown when the set was made
+            warnings.simplefilter("ignore", SynergyPinWarning)
+            return Robot.load(
+                rec["source"],
+                end_effector=rec.get("end_effector"),
+                locked_joints=rec.get("locked_joints", []),
+                q0=meta["q0"],
+                workspace_span=rec.get("workspace_span"),
+            )
     except RobotLoadError as exc:
         raise SynergyFileError(
             f"'{path}' was made for robot '{rec['source']}', which cannot be loaded here ({exc}); "

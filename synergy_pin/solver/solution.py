@@ -157,7 +157,11 @@ class Solution:
 
 @dataclass(frozen=True, eq=False)
 class Evaluation:
-    """Errors only, for many reaches: each (M,); the forward errors ``None`` unless verified."""
+    """Errors only, for many reaches: each (M,); the forward errors ``None`` unless verified.
+
+    ``within_limits`` (M,): whether each plan, and each simulated reach when
+    verified, stays inside the joint limits (``None`` when not recorded).
+    """
 
     err_interpolation: NDArray[np.float64]
     err_projection: NDArray[np.float64]
@@ -166,6 +170,7 @@ class Evaluation:
     hand_error: NDArray[np.float64] | None = None
     hand_speed: NDArray[np.float64] | None = None
     relative_error: NDArray[np.float64] | None = None  # err_P over ‖ũ‖ in the projection's metric
+    within_limits: NDArray[np.bool_] | None = None
 
     def as_dict(self) -> dict[str, NDArray[np.float64]]:
         """The errors that were computed, keyed by name."""
