@@ -205,7 +205,7 @@ def _check_arguments(args: argparse.Namespace) -> None:
 def _inputs(args: argparse.Namespace, robot: Any = None) -> dict[str, str]:
     """The files a command reads, none of which an output may overwrite."""
     found: dict[str, str] = {}
-    for option in ("synergies", "robot", "signals", "learned_map"):
+    for option in ("synergies", "robot", "signals", "learned_map", "card"):
         value = getattr(args, option, None)
         if value and os.path.isfile(value):
             found["--" + option.replace("_", "-")] = value

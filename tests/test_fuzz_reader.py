@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +29,9 @@ N_META_CASES = 150
 @pytest.fixture(scope="module")
 def original(tmp_path_factory: pytest.TempPathFactory) -> tuple[bytes, SynergySet]:
     arm = sp.Robot.load("planar_arm_2dof")
-    result = sp.synthesize(arm, sp.Exploration("random", 10, 1.0, 60), sp.DevelopmentSettings(1e-2, 3, 16), held_out=3)
+    with warnings.catch_warnings():  # a set this small misses some held-out reaches, and says so
+        warnings.simplefilter("ignore", sp.SynergyPinWarning)
+        result = sp.synthesize(arm, sp.Exploration("random", 10, 1.0, 60), sp.DevelopmentSettings(1e-2, 3, 16), held_out=3)
     path = Path(tmp_path_factory.mktemp("fuzz")) / "set.npz"
     sp.save(result.synergies, path)
     return path.read_bytes(), sp.load(path)

@@ -20,6 +20,7 @@ the interpreter itself (a segfault in Pinocchio's URDF parser) would show.
 from __future__ import annotations
 
 import json
+import warnings
 import os
 import re
 import zipfile
@@ -49,6 +50,8 @@ from hostile import (
 )
 
 TARGET = ["--target", "0.05", "0.5"]
+#: The bundled arm's own card: a copy of its URDF with it loads without warnings about its start posture.
+ARM_CARD = {"end_effector": "hand", "q0": [0.7853981633974483, 1.5707963267948966]}
 
 
 @dataclass(frozen=True)
@@ -161,7 +164,7 @@ CARDS: list[tuple[str, Any, str]] = [
     ("q0-bools", {"q0": [True, False]}, "'q0' must be a list of numbers"),
     ("q0-nan", '{"q0": [NaN, 1.0]}', "'q0' must be a list of numbers"),
     ("q0-infinity", '{"q0": [Infinity, 1.0]}', "'q0' must be a list of numbers"),
-    ("q0-wrong-length", {"q0": [0.5, 1.0, 0.2]}, "q0 has shape (3,), expected (2)"),
+    ("q0-wrong-length", {"q0": [0.5, 1.0, 0.2]}, "q0 has 3 values, but"),
     ("q0-outside-limits", {"q0": [0.5, -0.5]}, "outside the limits of joint 'elbow'"),
     ("lock-text", {"lock": "shoulder"}, "'lock' must be a list of joint names"),
     ("lock-unknown", {"lock": ["wrist"]}, "cannot lock joint 'wrist'"),
@@ -480,7 +483,7 @@ for _id, _make, _match in FILES:
     case(f"file/solve/{_id}", lambda w, m=_make: solve(w, m(w), *TARGET), _match)
 case("file/device-copy-of-null", lambda w: ["info", w.device("set.npz.dev", 1, 3)], "is a character device", root=True)
 case("file/fingerprint-mismatch", lambda w: solve(w, None, *TARGET, "--robot", w.urdf("heavy.urdf", ARM_URDF.replace(
-    '<mass value="1.4"/>', '<mass value="2.0"/>')), "--end-effector", "hand"), "dynamics fingerprint")
+    '<mass value="1.4"/>', '<mass value="2.0"/>'), card=ARM_CARD)), "dynamics fingerprint")
 
 # ============================================================ learned maps
 MAPS: list[tuple[str, Callable[[Workspace], str], str]] = [
@@ -585,8 +588,13 @@ case("out/adapt/same-as-robot", lambda w: ["adapt", "--synergies", str(w.good), 
                                            "--out", w.path("arm.urdf")], "it is also an input (--robot)")
 case("out/synthesize/same-as-robot", lambda w: ["synthesize", "--robot", w.urdf("arm.urdf", ARM_URDF), "--out",
                                                 w.path("arm.urdf")], "it is also an input (--robot)")
-case("out/synthesize/same-as-card", lambda w: ["synthesize", "--robot", w.urdf("arm.urdf", ARM_URDF, card={}), "--out",
+case("out/synthesize/same-as-card", lambda w: ["synthesize", "--robot", w.urdf("arm.urdf", ARM_URDF, card=ARM_CARD), "--out",
                                                w.path("arm.json")], "it is also an input (the robot's model card)")
+case("out/synthesize/same-as-card-option", lambda w: ["synthesize", "--card", w.write("c.json", json.dumps(ARM_CARD)),
+                                                      "--out", w.path("c.json")], "it is also an input (--card)")
+case("urdf/card-option-a-folder", lambda w: synth(w, "--card", w.folder("card.d")), "model card '")
+case("urdf/card-option-missing", lambda w: synth(w, "--card", w.path("nocard.json")), "does not exist")
+case("urdf/card-option-fifo", lambda w: synth(w, "--card", w.fifo("card.json")), "is a FIFO")
 case("out/synthesize/same-as-signals", lambda w: ["synthesize", "--signals", w.write("u.npy", npy_bytes(np.zeros((4, 101, 2)))),
                                                   "--out", w.path("u.npy")], "it is also an input (--signals)")
 case("out/solve/same-as-recorded-robot", lambda w: ["solve", "--quiet", "--synergies",
@@ -614,8 +622,10 @@ def test_the_catalogue_is_large_enough() -> None:
 def good_set(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A small valid set with every provenance record (exploration, development, held-out)."""
     arm = sp.Robot.load("planar_arm_2dof")
-    result = sp.synthesize(arm, sp.Exploration("random", 12, 1.0, 100), sp.DevelopmentSettings(1e-2, 4, 16),
-                           held_out=4)
+    with warnings.catch_warnings():  # a set this small misses some held-out reaches, and says so
+        warnings.simplefilter("ignore", sp.SynergyPinWarning)
+        result = sp.synthesize(arm, sp.Exploration("random", 12, 1.0, 100), sp.DevelopmentSettings(1e-2, 4, 16),
+                               held_out=4)
     path = Path(tmp_path_factory.mktemp("good")) / "set.npz"
     sp.save(result.synergies, path)
     assert sp.load(path).n_synergies == 4
@@ -681,6 +691,10 @@ def _api_cases() -> list[tuple[str, Callable[[Any], Any], str]]:
         ("robot/lock-everything", lambda f: sp.Robot.load("planar_arm_2dof", locked_joints=["shoulder", "elbow"]),
          "every joint"),
         ("robot/q0-complex", lambda f: sp.Robot.load("planar_arm_2dof", q0=[0.5 + 1j, 1.0]), "complex"),
+        ("robot/q0-complex-array", lambda f: sp.Robot.load("planar_arm_2dof", q0=np.array([0.5 + 1j, 1.0])), "complex"),
+        ("robot/q0-text-list", lambda f: sp.Robot.load("planar_arm_2dof", q0=["a", "b"]), "q0 holds <U1 data"),
+        ("robot/q0-ragged", lambda f: sp.Robot.load("planar_arm_2dof", q0=[[0.5], [1.0, 2.0]]), "q0 must be a list of numbers"),
+        ("robot/card-a-folder", lambda f: sp.Robot.load("planar_arm_2dof", card=f.tmp), "is a folder"),
         ("robot/q0-text", lambda f: f.arm.with_q0(["a", "b"]), "must be numbers"),
         ("load/robot-a-string", lambda f: sp.load(f.path, "planar_arm_2dof"), "robot must be a synergy_pin.Robot"),
         ("save/not-a-set", lambda f: sp.save("set", f.tmp / "x.npz"), "writes a SynergySet"),

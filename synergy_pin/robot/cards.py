@@ -111,12 +111,14 @@ def load_card(card: "str | os.PathLike[str] | ModelCard") -> ModelCard:
     if isinstance(card, ModelCard):
         return card
     path = Path(os.fspath(card))
-    found = read_card(path)
-    if found is None:
+    if not os.path.lexists(path):
         raise RobotLoadError(
             f"model card '{path}' does not exist; give a JSON file with keys {', '.join(CARD_KEYS)} "
             "(see the README's 'Your own arm')"
         )
+    check_input_file(path, "model card", error=RobotLoadError, max_bytes=MAX_CARD_BYTES)  # a folder, a FIFO, ...
+    found = read_card(path)
+    assert found is not None
     return found
 
 

@@ -164,6 +164,7 @@ class Robot:
         the_card = load_card(card) if card is not None else (src.card() or ModelCard())
         built = loading.build_model(src)
         loading.reject_floating_base(built.model, src.name)
+        loading.check_movable(built.model, src.name, ())  # before anything names joints
         if isinstance(locked_joints, (str, bytes)):
             raise RobotLoadError(f"locked_joints must be a list of joint names, not the string {locked_joints!r:.60}")
         facts = read_facts(built.urdf_path)

@@ -366,7 +366,14 @@ def start_posture(
     origin = ["model"] * len(names)
 
     def place(given: Any, locked: Sequence[str], what: str, fix: str, error: type[Exception], kind: str) -> None:
-        arr = np.asarray(given, dtype=float).ravel()
+        try:
+            raw = np.ravel(np.asarray(given))
+        except (TypeError, ValueError) as exc:
+            raise error(f"{what} must be a list of numbers ({exc}); {fix}") from None
+        if raw.dtype.kind not in "biuf":
+            kind_text = "complex numbers" if raw.dtype.kind == "c" else f"{raw.dtype} data"
+            raise error(f"{what} holds {kind_text}, not real numbers; {fix}")
+        arr = raw.astype(float)
         kept = [i for i, n in enumerate(names) if n not in set(locked)]
         if arr.size == len(kept):
             idx = kept
@@ -394,12 +401,9 @@ def start_posture(
         place(card.q0, card_lock, f"model card {where}: q0",
               "edit the card's q0 (one value per joint, in this order, inside the joint limits)", RobotLoadError,
               "card")
-    if q0 is not None:
-        try:
-            arr = np.asarray(q0, dtype=float)
-        except (TypeError, ValueError):
-            raise InvalidInputError(f"q0 must be a list of numbers [rad | m], got {q0!r}") from None
-        place(arr, lock, "q0", "give one value per joint, inside the joint limits", InvalidInputError, "argument")
+    if q0 is not None:  # place() refuses text, complex numbers (never truncated) and ragged lists
+        place(q0, lock, "q0", "give one value per joint [rad | m], inside the joint limits", InvalidInputError,
+              "argument")
     return StartPosture(tuple(names), values, tuple(origin))
 
 
