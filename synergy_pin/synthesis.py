@@ -887,6 +887,8 @@ def synthesize(
     development step.
     """
     count("number of held-out reaches", held_out, 0)
+    if 0 < held_out < 4:
+        raise InvalidInputError(f"the held-out report needs at least 4 reaches (or 0 to skip it), got {held_out}")
     check_seed(seed)
     if explored is None and exploration.kind != "file":  # a file's size is checked when it is read
         check_memory(
