@@ -31,7 +31,7 @@ def original(tmp_path_factory: pytest.TempPathFactory) -> tuple[bytes, SynergySe
     arm = sp.Robot.load("planar_arm_2dof")
     with warnings.catch_warnings():  # a set this small misses some held-out reaches, and says so
         warnings.simplefilter("ignore", sp.SynergyPinWarning)
-        result = sp.synthesize(arm, sp.Exploration("random", 10, 1.0, 60), sp.DevelopmentSettings(1e-2, 3, 16), held_out=3)
+        result = sp.synthesize(arm, sp.Exploration("random", 10, 1.0, 60), sp.DevelopmentSettings(1e-2, 3, 16), held_out=4)
     path = Path(tmp_path_factory.mktemp("fuzz")) / "set.npz"
     sp.save(result.synergies, path)
     return path.read_bytes(), sp.load(path)
