@@ -17,9 +17,10 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from ..exceptions import InvalidInputError, ModelCheckError, SynergyPinWarning
-from ..limits import LIMIT_TOLERANCE, JointLimits, TorqueLimits
+
+from ..exceptions import InvalidInputError, ModelCheckError, RobotLoadError, SynergyPinWarning
 from ..threads import limit_blas_threads
+from ..limits import LIMIT_TOLERANCE, JointLimits, TorqueLimits
 from ..validation import as_float_array, count
 from . import loading
 from .cards import ModelCard, load_card
@@ -170,6 +171,9 @@ class Robot:
         the_card = load_card(card) if card is not None else (src.card() or ModelCard())
         built = loading.build_model(src)
         loading.reject_floating_base(built.model, src.name)
+        loading.check_movable(built.model, src.name, ())  # before anything names joints
+        if isinstance(locked_joints, (str, bytes)):
+            raise RobotLoadError(f"locked_joints must be a list of joint names, not the string {locked_joints!r:.60}")
         facts = read_facts(built.urdf_path)
         grip = gripper_joints(built.model, facts)
         card_lock = list(the_card.lock) if the_card.lock is not None else list(grip)
@@ -180,6 +184,7 @@ class Robot:
         if lock:
             built = loading.lock_joints(built, lock, src.name, posture.q_pin(built.model, built.q_ref))
         model = built.model
+        loading.check_movable(model, src.name, lock)
         loading.check_joint_types(model, src.name)
         chart = JointChart.of(model)
         ee = loading.choose_end_effector(
