@@ -105,6 +105,9 @@ from synergy_pin.solver import ReachSolver, SolveOptions, ideal_torques, project
 from synergy_pin.synergies import SynergySet  # noqa: E402
 from synergy_pin.trajectory import midpoint_samples  # noqa: E402
 
+#: The joint displacement of the reach scripts/crocoddyl_reference.py solves with Crocoddyl's FDDP [rad].
+CROCODDYL_DQ = np.array([0.2, -0.15, 0.1, 0.1, -0.1, 0.05])
+
 #: The paper's four steps without the forward simulation (the reach kernel that is timed).
 NO_VERIFY = SolveOptions(verify=False)
 
@@ -718,6 +721,15 @@ def bench_refinement(robot: Robot, sz: Sizes, timing: Timing, rep: Report, *, ar
             f"{fmt_time(t['var'])} ({t['var'] / t['fd']:.1f}x); they agree to {agree:.1e} (relative)")
         rep.add(Figure(f"sensitivities_{name}", f"sensitivities on {name}: variational / finite differences",
                        t["var"] / t["fd"], "x", f"{t['var'] / t['fd']:.1f}x", note="refinement uses the faster"))
+        if name == arm:
+            # The joint-target reach of scripts/crocoddyl_reference.py (Crocoddyl's FDDP in its own environment).
+            qt = syn.q0 + CROCODDYL_DQ
+            t = timing.run("refine_joint", {"refined": Timed(lambda: syn.solve(q_target=qt, refine=True))}, cap=10.0)
+            sol = syn.solve(q_target=qt, refine=True)
+            say(f"      joint reach q0 + {CROCODDYL_DQ.tolist()} (scripts/crocoddyl_reference.py): refined in "
+                f"{fmt_time(t['refined'])}, {sol.iterations} steps, final joint error {sol.err_forward:.1e}")
+            rep.add(Figure(f"refine_joint_{name}", f"refined joint reach on {name} (vs Crocoddyl FDDP)", t["refined"],
+                           "s", fmt_time(t["refined"]), note="FDDP: run scripts/crocoddyl_reference.py"))
 
 
 # ---------------------------------------------------------------------------- main
