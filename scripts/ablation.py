@@ -109,6 +109,32 @@ def run_cell(arm: str, column: str, explored: tuple[Any, sp.SynergySet], args: a
     }
 
 
+def subset_study_best(args: argparse.Namespace) -> dict[str, Any]:
+    """The paper's subset and PCA comparison (13 circle targets, 100 random subsets) with the paper's method
+    and with the ``best`` column's, on the paper's arm with random exploration."""
+    from synergy_pin.comparison import subset_study
+    from synergy_pin.kinematics import inverse_kinematics
+    from synergy_pin.tasks import circle_targets
+
+    robot = sp.Robot.load("planar_arm_2dof")
+    _, full0 = explore(robot, Exploration("random", 90), seed=args.seed)
+    qt = np.stack([inverse_kinematics(robot, p) for p in circle_targets(robot)])
+    out: dict[str, Any] = {}
+    for column in ("greedy", "best"):
+        mode, optimize, tonic, projection = COLUMNS[column]
+        full = full0.with_tonic(tonic).with_projection(projection)
+        dev = develop(full, target_error=TARGET_ERROR, max_synergies=12, grid_size=900, seed=args.seed, mode=mode,
+                      optimize=optimize)
+        s = subset_study(full, dev.synergies, qt, n_subsets=100, seed=args.seed).summary()
+        out[column] = {"n_synergies": dev.synergies.n_synergies, "mean_err_projection": dev.final_step.mean_error,
+                       **s["comparison"], "reduced_mean": s["reduced"]["mean"]}
+        c = out[column]
+        log(f"  subset study, {column}: {c['n_synergies']} synergies (grid mean err_P {c['mean_err_projection']:.2e}); "
+            f"{c['orders_of_magnitude_mean_vs_median_subset']:.2f} orders below the median subset, "
+            f"{c['orders_of_magnitude_mean_vs_pca']:.2f} below PCA")
+    return out
+
+
 def markdown(rows: list[dict[str, Any]], columns: list[str], args: argparse.Namespace) -> str:
     head = "| arm (3·nv) | " + " | ".join(columns) + " |"
     lines = [head, "|" + "---|" * (len(columns) + 1)]
@@ -155,7 +181,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--readme", type=Path)
     p.add_argument("--json", type=Path)
+    p.add_argument("--subsets", action="store_true",
+                   help="only the subset/PCA study on the paper's arm, with the greedy and the best method")
     args = p.parse_args(argv)
+    if args.subsets:
+        res = subset_study_best(args)
+        print(json.dumps(res, indent=2))
+        if args.json:
+            args.json.write_text(json.dumps(res, indent=2))
+        return 0
     rows = []
     t_all = time.perf_counter()
     for arm in args.arms:

@@ -438,7 +438,8 @@ def develop(
     long as the optimised set still meets the target on the whole grid. If the
     greedy placement missed the target, its final proto-tasks are optimised to
     lower the error instead. The result is never worse than the greedy one. The
-    optimisation spends at most 30 objective evaluations per greedy step.
+    optimisation spends at most :data:`OPTIMIZE_EVALUATIONS` objective evaluations
+    per greedy step (a number, not a time, so results do not depend on the machine).
     """
     tol = positive("target error", target_error)
     cap = count("max synergies", max_synergies, 1)
@@ -498,7 +499,11 @@ def _optimize_protos(
     full: SynergySet, g: WorkspaceGrid, how: str, objective: str, tol: float,
     steps: list[DevelopmentStep], sets: list[SynergySet], seed: int, criterion: str = "norm",
 ) -> tuple[SynergySet, list[tuple[DevelopmentStep, ProtoOptimization]]]:
-    """Continuous optimisation of the greedy proto-tasks (see :func:`develop`)."""
+    """Continuous optimisation of the greedy proto-tasks (see :func:`develop`).
+
+    The budget is a number of objective evaluations, so that the result does not
+    depend on the machine's speed: :data:`OPTIMIZE_EVALUATIONS` per greedy step.
+    """
     import time as _time
 
     from scipy.optimize import minimize
@@ -517,9 +522,7 @@ def _optimize_protos(
     greedy = steps[-1]
     best_set = sets[-1]
     out: list[tuple[DevelopmentStep, ProtoOptimization]] = []
-    # The whole optimisation may spend 30 objective evaluations per greedy step (each on a quarter of
-    # the grid): about 7.5 times the greedy placement's cost, within issue 11's 10x.
-    budget = 30 * len(steps)
+    budget = OPTIMIZE_EVALUATIONS[how] * len(steps)
     converged = greedy.mean_error < tol
     # Counts to try: below the greedy count while the target holds, or the greedy count itself.
     counts = [greedy.n_synergies - 1] if converged else [greedy.n_synergies]
@@ -538,17 +541,22 @@ def _optimize_protos(
             return t
 
         evals = [0]
+        seen: dict[str, Any] = {"f": np.inf, "z": None}
 
         def f(z: NDArray[np.float64]) -> float:
             evals[0] += 1
-            return float(np.log(np.mean(part.errors(part.reduced(unpack(z))))))
+            value = float(np.log(np.mean(part.errors(part.reduced(unpack(z))))))
+            if value < seen["f"]:
+                seen["f"], seen["z"] = value, z.copy()
+            return value
 
         t0 = _time.perf_counter()
         z0 = (x0 - np.tile(lo, P)) / scale
         res = minimize(f, z0, method="L-BFGS-B", bounds=[(0.0, 1.0)] * z0.size,
                        options={"maxfun": min(15 * (z0.size + 1), budget), "eps": 1e-4})
+        z_best = res.x if res.fun <= seen["f"] else seen["z"]
         budget -= evals[0]
-        after = unpack(res.x)
+        after = unpack(z_best if z_best is not None else z0)
         cand = whole.reduced(after)
         errs = whole.errors(cand)
         before_mean = base.mean_error
@@ -565,6 +573,12 @@ def _optimize_protos(
         elif not converged and errs.mean() < greedy.mean_error:
             best_set = cand
     return best_set, out
+
+
+#: Objective evaluations (each on a quarter of the grid) the proto-task optimisation may spend per greedy
+#: step. A hand-space evaluation also re-solves the P proto-tasks with the full exploration set, so it
+#: gets fewer. Measured cost (scripts/ablation.py prints it): about 8x the greedy development in all.
+OPTIMIZE_EVALUATIONS = {"posture": 30, "hand": 12}
 
 
 def _best_step(steps: list[DevelopmentStep], synergies: SynergySet, optimizations: list[ProtoOptimization]) -> int:
