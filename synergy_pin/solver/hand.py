@@ -17,6 +17,12 @@ points are exactly the KKT points of the nonlinear problem. The iteration
 starts from the joint-space solution to an inverse-kinematics posture, which
 is feasible already; the synergies, not an IK heuristic, then resolve the
 redundancy.
+
+This module holds the criteria and the batched solve of many targets without
+joint limits (:func:`solve_hand_batch`); one target with its limits goes
+through the general solve of :mod:`.hand_path` (hand conditions at any
+samples, and a final hand velocity), of which the point-to-point reach is the
+simplest case.
 """
 
 from __future__ import annotations
@@ -27,12 +33,9 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from ..exceptions import UnreachableTargetError
 from ..robot import Robot
-from .bounds import SampledBounds
-from .qp import compress_equalities
 
-__all__ = ["CRITERIA", "HandSolve", "hand_metric", "min_metric_solution", "solve_hand", "solve_hand_batch"]
+__all__ = ["CRITERIA", "HandSolve", "hand_metric", "min_metric_solution", "solve_hand_batch"]
 
 #: Redundancy criteria: the metric W of ``αᵀWα`` that picks among hand-space solutions.
 #:
@@ -85,124 +88,6 @@ def min_metric_solution(A: NDArray[np.float64], b: NDArray[np.float64], Winv_hal
     return Winv_half @ z
 
 
-def _restore(
-    robot: Robot,
-    data: pin.Data,
-    q0: NDArray[np.float64],
-    delta_T: NDArray[np.float64],
-    C_rest: NDArray[np.float64],
-    d_rest: NDArray[np.float64],
-    p_star: NDArray[np.float64],
-    axes: list[int],
-    alpha: NDArray[np.float64],
-    p: NDArray[np.float64],
-    J: NDArray[np.float64],
-    err: float,
-    Winv_half: NDArray[np.float64] | None,
-    rtol: float,
-    tol: float,
-    steps: int,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float]:
-    """Up to ``steps`` minimum-norm Newton corrections δ back onto the constraints (kept only when they help)."""
-    for _ in range(steps):
-        if err < tol:
-            break
-        A = np.vstack([J @ delta_T, C_rest])
-        b = np.concatenate([p_star - p, d_rest - C_rest @ alpha])
-        Ac, bc = compress_equalities(A, b, rtol)
-        trial = alpha + min_metric_solution(Ac, bc, Winv_half)
-        p_t, J_t = _hand(robot, data, q0 + delta_T @ trial, axes)
-        e_t = float(np.linalg.norm(p_star - p_t))
-        if not e_t < err:
-            break
-        alpha, p, J, err = trial, p_t, J_t, e_t
-    return alpha, p, J, err
-
-
-def solve_hand(
-    robot: Robot,
-    q0: NDArray[np.float64],
-    delta_T: NDArray[np.float64],
-    C_rest: NDArray[np.float64],
-    d_rest: NDArray[np.float64],
-    p_target: NDArray[np.float64],
-    alpha0: NDArray[np.float64],
-    *,
-    metric: NDArray[np.float64] | None = None,
-    bounds: SampledBounds | None = None,
-    tol: float = 1e-12,
-    max_iter: int = 60,
-    rtol: float = 1e-9,
-    best_fit: bool = False,
-) -> HandSolve:
-    """Combinators α (K,) that put the hand at ``p_target`` (3,) [m] at T, at rest.
-
-    ``delta_T``: (nv, K) the responses' final displacements θ_k(T) − q0;
-    ``C_rest`` (R, K), ``d_rest`` (R,): the other linear conditions (start at rest,
-    final velocity); ``alpha0``: a feasible or nearly feasible start (the
-    joint-space solution to an IK posture); ``metric``: W (K, K) of the
-    criterion (``None``: W = I); ``bounds``: joint limits on the plan, or ``None``.
-    Converges when the hand misses by less than ``tol`` [m] and the step has
-    stopped; raises :class:`UnreachableTargetError` when it cannot get within
-    1e-9 m, unless ``best_fit``: then the closest α found is returned (its
-    ``hand_error`` says how far it misses).
-    """
-    axes = list(robot.task_axes)
-    data = robot.model.createData()
-    p_star = np.asarray(p_target, dtype=float)[axes]
-    Winv_half = None
-    if metric is not None:
-        evals, evecs = np.linalg.eigh(metric)
-        Winv_half = (evecs / np.sqrt(evals)) @ evecs.T
-    alpha = alpha0.copy()
-    W = np.eye(alpha.size) if metric is None else metric
-    p, J = _hand(robot, data, q0 + delta_T @ alpha, axes)
-    err = float(np.linalg.norm(p_star - p))
-    used_limits = False
-    it = 0
-
-    for it in range(1, max_iter + 1):
-        JD = J @ delta_T
-        A = np.vstack([JD, C_rest])
-        b = np.concatenate([p_star - p + JD @ alpha, d_rest])
-        Ac, bc = compress_equalities(A, b, rtol)
-        cand = min_metric_solution(Ac, bc, Winv_half)
-        if bounds is not None and bounds.worst(cand) is not None:
-            res = bounds.solve(W, np.zeros(alpha.size), Ac, bc, cand)
-            if res.x is None:
-                break
-            cand, used_limits = res.x, True
-        # Second-order correction: every trial point is pulled back onto the constraints by a few
-        # Newton corrections, then judged by the objective alone (its hand miss must not grow).
-        step, accepted = 1.0, False
-        f0 = 0.5 * float(alpha @ W @ alpha)
-        for _ in range(16):
-            trial = alpha + step * (cand - alpha)
-            p_t, J_t = _hand(robot, data, q0 + delta_T @ trial, axes)
-            e_t = float(np.linalg.norm(p_star - p_t))
-            trial, p_t, J_t, e_t = _restore(robot, data, q0, delta_T, C_rest, d_rest, p_star, axes, trial, p_t, J_t, e_t, Winv_half, rtol, tol, 4)
-            if 0.5 * float(trial @ W @ trial) <= f0 and e_t <= max(err, tol):
-                accepted = True
-                break
-            step *= 0.5
-        if not accepted:
-            break
-        moved = float(np.linalg.norm(trial - alpha))
-        alpha, p, J, err = trial, p_t, J_t, e_t
-        if err < tol and moved <= 1e-9 * (1.0 + float(np.linalg.norm(alpha))):
-            break
-    # Pure Gauss-Newton corrections on the constraints: quadratic convergence to the manifold.
-    alpha, p, J, err = _restore(robot, data, q0, delta_T, C_rest, d_rest, p_star, axes, alpha, p, J, err, Winv_half, rtol, tol, 10)
-    if not err < max(1e-9, tol) and not best_fit:
-        raise UnreachableTargetError(
-            f"hand target {np.round(np.asarray(p_target, dtype=float), 6).tolist()} m is out of reach of this set's "
-            f"responses (closest {err:.3g} m after {it} iterations); pick a target inside the workspace, or solve it "
-            "through an inverse-kinematics posture (HandReach(..., mode='posture'))",
-            target=np.asarray(p_target, dtype=float).tolist(), miss=err,
-        )
-    return HandSolve(alpha, err, it, used_limits)
-
-
 # ------------------------------------------------------------------ batched
 def _hands(robot: Robot, data: pin.Data, q: NDArray[np.float64], axes: list[int]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Hand positions (M, m) and task Jacobians (M, m, nv) at postures (M, nv)."""
@@ -236,7 +121,7 @@ def solve_hand_batch(
     max_iter: int = 30,
     rtol: float = 1e-9,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
-    """:func:`solve_hand` for M targets (M, 3) at once, without joint limits; never raises.
+    """The hand-space solve for M targets (M, 3) at once, without joint limits; never raises.
 
     The same iteration, vectorised over the targets (Pinocchio's kinematics
     per target, the linear algebra stacked). ``C_rest``'s right-hand side is

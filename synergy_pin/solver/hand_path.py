@@ -16,10 +16,11 @@ derivative, ``(∂J/∂q · δq) v = J̇(q, v) δq``, so
     ∂/∂α [J(q_T) V_T α] = J(q_T) V_T + J̇(q_T, V_T α) Δ_T,
 
 with ``J̇`` from Pinocchio's ``getFrameJacobianTimeVariation``. The iteration
-is that of :func:`~.hand.solve_hand` (sequential minimum-norm Gauss–Newton,
+is the one :mod:`.hand` describes (sequential minimum-norm Gauss–Newton,
 second-order corrections, joint limits as a QP when they bind), written for
-any stack of nonlinear conditions; :func:`~.hand.solve_hand` itself is left
-as it is, so point-to-point reaches do not move by a bit. One task at a time.
+any stack of nonlinear conditions: a point-to-point hand reach is the case of
+one condition, at T. One task at a time (:func:`~.hand.solve_hand_batch`
+solves many point-to-point targets at once, without limits).
 """
 
 from __future__ import annotations

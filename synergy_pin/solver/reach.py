@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..dynamics import mass_matrix, simulate
-from ..exceptions import InvalidInputError
+from ..exceptions import InvalidInputError, UnreachableTargetError
 from ..limits import JointLimits, TorqueLimits
 from ..robot import Robot
 from ..tasks import Goal, Task
@@ -19,7 +19,8 @@ from ..tasks.via import PathGoal, TimedTask
 from ..tonic import check_tonic, tonic_torque
 from ..trajectory import Trajectory, trapezoid_weights
 from .batch import ReachBatch, group_goals
-from .hand import CRITERIA, hand_metric, solve_hand, solve_hand_batch
+from .hand import CRITERIA, hand_metric, solve_hand_batch
+from .hand_path import hand_path_conditions, solve_hand_path
 from .interpolation import combine_plan, plan_bounds, within_joint_limits
 from .kernels import Interpolator, Projector, combine, constraint_matrix
 from .paths import PathConditions, PathTargets, interpolate_paths
@@ -352,11 +353,18 @@ class ReachSolver:
         assert batch.hand is not None
         # The start may leave the limits; the hand solve then keeps them from its first step.
         bounds = None if limits is None else plan_bounds(self.theta, self.q0, limits)
-        delta_T = (self.theta.q[:, -1] - self.q0).T
-        sol = solve_hand(
-            self.robot, self.q0, delta_T, C_rest, np.zeros(C_rest.shape[0]), batch.hand[i], alpha0,
-            metric=self.metric(options.criterion), bounds=bounds, best_fit=options.best_fit,
-        )
+        target = batch.hand[i]
+        conditions = hand_path_conditions(self.robot, self.theta, self.q0, [(self.theta.n_steps, target)])
+        try:
+            sol = solve_hand_path(conditions, C_rest, np.zeros(C_rest.shape[0]), alpha0,
+                                  metric=self.metric(options.criterion), bounds=bounds, best_fit=options.best_fit)
+        except UnreachableTargetError as exc:
+            raise UnreachableTargetError(
+                f"hand target {np.round(target, 6).tolist()} m is out of reach of this set's responses "
+                f"(closest {exc.context.get('miss', float('nan')):.3g} m); pick a target inside the workspace, or "
+                "solve it through an inverse-kinematics posture (HandReach(..., mode='posture'))",
+                target=target.tolist(), miss=exc.context.get("miss"),
+            ) from None
         rest = C_rest @ sol.alpha
         return sol.alpha, sol.iterations, sol.limits_active, float(np.sqrt(sol.hand_error**2 + rest @ rest))
 
