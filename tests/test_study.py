@@ -357,3 +357,18 @@ def test_reproduce_adaptation_writes_figure_6_and_its_numbers(tmp_path: Path) ->
     assert saved["data"]["planar_arm_2dof"]["forearm_mass"]["factors"] == [0.5, 1.0, 2.0]
     assert (tmp_path / "adaptation_study" / "report" / "adaptation.md").is_file()
     assert "forearm_mass ×2" in format_adaptation(summary)
+
+
+def test_a_cell_can_check_that_its_reaches_land() -> None:
+    """`[evaluation] reaches = n`: issue 8's landing test in the record (the arms table's columns)."""
+    study = parse_study(TINY.replace("seeds = [0, 1]", "seeds = [0]").replace('["random", "minimum-jerk"]', '"random"')
+                        .replace("held_out = 5", "held_out = 5\nreaches = 3"), "reaches.toml")
+    (cell,) = study.cells
+    assert cell.reaches == 3 and cell.params()["reaches"] == 3
+    rec = run_cell(cell).record
+    assert rec["status"] == "ok", rec["error"]
+    h = rec["result"]["reaches"]
+    assert h["n"] == 3 and 0 <= h["failures"] <= 3 and h["refined_hand_max"] <= h["open_loop_hand_max"] + 1e-12
+    # a study without the key keeps its cell ids (records of earlier runs stay valid)
+    plain = parse_study(TINY, "plain.toml")
+    assert "reaches" not in plain.cells[0].params()

@@ -42,6 +42,7 @@ from numpy.typing import NDArray
 from ..robot import Robot
 from ..robot.variation import scale_body
 from ..synergies import SynergySet
+from ..evaluation import landing_report
 from ..synthesis import DevelopmentSettings, Exploration, Synthesis, held_out_report, synthesize
 from ..trajectory import Trajectory
 from .spec import Cell
@@ -227,6 +228,10 @@ def run_cell(
         syn = _synthesize(cell, body)
         seconds |= syn.seconds
         record["result"] = _result(syn)
+        if cell.reaches:
+            t_r = time.perf_counter()
+            record["result"]["reaches"] = landing_report(syn.synergies, cell.reaches, seed=cell.seed + 1000).record()
+            seconds["reaches"] = time.perf_counter() - t_r
         final = syn.synergies.with_info(study={"name": cell.study, "cell_id": cell.id, "body": cell.body.record()})
         if provide_reference or (cell.compare_adaptation and cell.body.is_nominal):
             provided = ReferenceSet.of(cell.id, syn.synergies)

@@ -23,6 +23,7 @@ list is an axis. The file::
 
     [evaluation]
     held_out = 25                       # forward-checked reaches off the grid (0: none)
+    reaches = 25                        # hand reaches 8-20 cm away, open loop and refined (0, the default: none)
 
     [solver]
     threads = 1                         # threads of each cell's batched dynamics
@@ -152,6 +153,7 @@ class Cell:
     held_out: int
     compare_adaptation: bool = False
     threads: int = 1
+    reaches: int = 0
 
     def params(self) -> dict[str, Any]:
         """The cell's parameters as JSON: what its record is keyed on."""
@@ -165,6 +167,7 @@ class Cell:
             "seed": self.seed,
             "held_out": self.held_out,
             "compare_adaptation": self.compare_adaptation,
+            **({"reaches": self.reaches} if self.reaches else {}),
         }
 
     @property
@@ -382,8 +385,9 @@ def parse_study(text: str, path: str = "<study>", *, kinds: Sequence[str] | None
         "grid_size": r.values("development.grid_size", dev.get("grid_size", 900), r.integer(4)),
     }
     n_initial = r.values("development.n_initial", dev.get("n_initial", 2), r.integer(1), axis=False)[0]
-    ev = r.table(doc, "evaluation", ("held_out",))
+    ev = r.table(doc, "evaluation", ("held_out", "reaches"))
     held_out = r.values("evaluation.held_out", ev.get("held_out", 25), r.integer(0), axis=False)[0]
+    reaches = r.values("evaluation.reaches", ev.get("reaches", 0), r.integer(0), axis=False)[0]
     so = r.table(doc, "solver", ("threads",))
     threads = r.values("solver.threads", so.get("threads", 1), r.integer(1), axis=False)[0]
     bodies = _bodies(r, doc["bodies"]) if "bodies" in doc else [NOMINAL]
@@ -393,7 +397,7 @@ def parse_study(text: str, path: str = "<study>", *, kinds: Sequence[str] | None
         raise r.fail("adaptation.compare", f"expected true or false, got {_show(compare)}")
 
     cells = tuple(
-        Cell(name, rob, body, k, n, T, N, e, m, g, n_initial, s, held_out, compare, threads)
+        Cell(name, rob, body, k, n, T, N, e, m, g, n_initial, s, held_out, compare, threads, reaches)
         for rob, body, k, n, T, N, e, m, g, s in itertools.product(
             robots, bodies, axes["kind"], axes["n_signals"], axes["duration"], axes["n_steps"],
             axes["target_error"], axes["max_synergies"], axes["grid_size"], seeds,
