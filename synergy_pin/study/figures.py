@@ -123,10 +123,10 @@ def seed_spread(rs: Sequence[dict[str, Any]], path: str | os.PathLike[str]) -> P
     ok = _ok(rs)
     if not ok:
         return _empty(path, "spread over seeds")
-    from .report import PARAMS, _groups, _varying
+    from .report import PARAMS, group_rows, varying_keys
 
-    keys = [k for k in _varying(ok, PARAMS) if k != "seed"]
-    groups = _groups(ok, keys) if keys else [((), ok)]
+    keys = [k for k in varying_keys(ok, PARAMS) if k != "seed"]
+    groups = group_rows(ok, keys) if keys else [((), ok)]
     labels = [_setting_label(g[0], keys) for _, g in groups]
     fig, axs = plt.subplots(2, 1, figsize=(max(5.0, 0.9 * len(groups) + 2), 6.4), sharex=True)
     axs[0].boxplot([[r["n_synergies"] for r in g] for _, g in groups])

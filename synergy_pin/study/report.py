@@ -160,11 +160,11 @@ def _spread(values: Sequence[float | None], integer: bool = False, seconds: bool
     return f(med) if q1 == q3 else f"{f(med)} [{f(q1)}, {f(q3)}]"
 
 
-def _varying(rs: list[dict[str, Any]], keys: Sequence[str]) -> list[str]:
+def varying_keys(rs: list[dict[str, Any]], keys: Sequence[str]) -> list[str]:
     return [k for k in keys if len({r[k] for r in rs}) > 1]
 
 
-def _groups(rs: list[dict[str, Any]], keys: Sequence[str]) -> list[tuple[tuple[Any, ...], list[dict[str, Any]]]]:
+def group_rows(rs: list[dict[str, Any]], keys: Sequence[str]) -> list[tuple[tuple[Any, ...], list[dict[str, Any]]]]:
     out: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
     for r in rs:
         out.setdefault(tuple(r[k] for k in keys), []).append(r)
@@ -183,7 +183,7 @@ def _synergies(r: dict[str, Any]) -> str:
 
 def cells_table(rs: list[dict[str, Any]]) -> Table:
     """One row per cell, in the layout of the README's arms table."""
-    extra = _varying(rs, ("body", "body_factor", "duration", "n_steps", "target_error", "max_synergies",
+    extra = varying_keys(rs, ("body", "body_factor", "duration", "n_steps", "target_error", "max_synergies",
                           "grid_size", "seed"))
     target = {r["target_error"] for r in rs}
     reached = f"synergies at err_P < {_short(target.pop())}" if len(target) == 1 else "synergies at err_P < target"
@@ -199,10 +199,10 @@ def cells_table(rs: list[dict[str, Any]]) -> Table:
 
 def seeds_table(rs: list[dict[str, Any]]) -> Table:
     """The spread over seeds of every setting: median [first, third quartile]."""
-    keys = [k for k in _varying(rs, PARAMS) if k != "seed"] or ["robot"]
+    keys = [k for k in varying_keys(rs, PARAMS) if k != "seed"] or ["robot"]
     cols = [*keys, "seeds", "failed", "converged", "synergies", "mean err_P (grid)", "held-out err_F hand mean [m]"]
     data = []
-    for key, g in _groups(rs, keys):
+    for key, g in group_rows(rs, keys):
         ok = _ok(g)
         data.append([*map(_param, key), len(g), len(g) - len(ok), f"{sum(bool(r['converged']) for r in ok)}/{len(ok)}",
                      _spread([r["n_synergies"] for r in ok], integer=True),
@@ -215,7 +215,7 @@ def exploration_table(rs: list[dict[str, Any]]) -> Table:
     """Synergies against exploration size, per robot and class (pooled over the other axes)."""
     cols = ["robot", "exploration", "n_signals", "cells", "converged", "synergies", "mean err_P (grid)"]
     data = []
-    for (robot, kind, n), g in sorted(_groups(rs, ("robot", "kind", "n_signals")), key=lambda kv: kv[0][2]):
+    for (robot, kind, n), g in sorted(group_rows(rs, ("robot", "kind", "n_signals")), key=lambda kv: kv[0][2]):
         ok = _ok(g)
         data.append([robot, kind, n, len(g), f"{sum(bool(r['converged']) for r in ok)}/{len(ok)}",
                      _spread([r["n_synergies"] for r in ok], integer=True),
@@ -229,7 +229,7 @@ def arms_table(rs: list[dict[str, Any]]) -> Table:
     cols = ["arm", "joints (nv)", "exploration", "cells", "failed", "converged", "synergies",
             "mean err_P (grid)", "held-out err_F hand mean [m]", "wall time [s]"]
     data = []
-    for (robot, kind), g in _groups(rs, ("robot", "kind")):
+    for (robot, kind), g in group_rows(rs, ("robot", "kind")):
         ok = _ok(g)
         nv = next((r["nv"] for r in g if r["nv"] is not None), None)
         capped = bool(ok) and not any(r["converged"] for r in ok)
