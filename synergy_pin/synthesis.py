@@ -578,7 +578,7 @@ def _optimize_protos(
 #: Objective evaluations (each on a quarter of the grid) the proto-task optimisation may spend per greedy
 #: step. A hand-space evaluation also re-solves the P proto-tasks with the full exploration set, so it
 #: gets fewer. Measured cost (scripts/ablation.py prints it): about 8x the greedy development in all.
-OPTIMIZE_EVALUATIONS = {"posture": 30, "hand": 12}
+OPTIMIZE_EVALUATIONS = {"posture": 30, "hand": 8}
 
 
 def _best_step(steps: list[DevelopmentStep], synergies: SynergySet, optimizations: list[ProtoOptimization]) -> int:
