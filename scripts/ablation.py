@@ -22,7 +22,9 @@ Columns (each adds one lever to "+ hand space", the last combines them):
 - ``+ optimised``: and the proto-tasks moved continuously after the greedy placement;
 - ``+ tonic ramp`` / ``+ tonic gravity``: and the tonic torque outside the synergies;
 - ``+ weighted``: and the projection weighted by M(q0)⁻¹;
-- ``best``: hand space, optimised proto-tasks, tonic gravity and the weighted projection together.
+- ``best``: hand space, optimised proto-tasks and tonic gravity together (the weighted projection helps
+  only the planar arms). ``synergy-pin synthesize``'s default method is "+ tonic gravity", without the
+  optimisation's cost.
 
 Examples::
 
@@ -62,7 +64,7 @@ COLUMNS: dict[str, tuple[str, bool, str, str]] = {
     "+ tonic ramp": ("auto", False, "ramp", "l2"),
     "+ tonic gravity": ("auto", False, "gravity", "l2"),
     "+ weighted": ("auto", False, "none", "inertia"),
-    "best": ("auto", True, "gravity", "inertia"),
+    "best": ("auto", True, "gravity", "l2"),
 }
 TARGET_ERROR = 1e-3
 LANDING = 2e-3

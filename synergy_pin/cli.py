@@ -696,9 +696,9 @@ def build_parser() -> argparse.ArgumentParser:
     syn.add_argument("--max-synergies", type=_int, default=12, metavar="M", help="stop at M synergies at the latest (default: 12)")
     syn.add_argument("--grid", type=_int, default=900, metavar="G", help="number of workspace targets the error is measured on (default: 900)")
     syn.add_argument("--method", choices=["best", "paper"], default="best",
-                     help="best (default): hand-space proto-tasks on redundant arms, gravity outside the synergies, "
-                     "a projection weighted by the inverse mass matrix (see the README's ablation); paper: the method "
-                     "of the paper (posture proto-tasks, all torque from the synergies, L2 projection)")
+                     help="best (default): hand-space proto-tasks on redundant arms and gravity outside the synergies "
+                     "(see the README's ablation); paper: the method of the paper (posture proto-tasks, all torque "
+                     "from the synergies)")
     syn.add_argument("--tonic", choices=["none", "ramp", "gravity"],
                      help="torque kept outside the synergies: none, a ramp between the holding torques at both ends, "
                      "or gravity along the plan (default: the method's)")

@@ -807,11 +807,14 @@ class Method:
 
 
 #: Named methods. ``paper``: the method of the paper (posture proto-tasks, all torque from the synergies,
-#: L2 projection, greedy placement). ``best``: the combination the ablation (scripts/ablation.py, README
-#: "Fewer synergies") found to land held-out reaches best per synergy on every arm.
+#: L2 projection, greedy placement). ``best``: hand-space proto-tasks on redundant arms and gravity outside
+#: the synergies, the combination the ablation (scripts/ablation.py, README "Fewer synergies") found to land
+#: held-out reaches within 2 mm with the fewest synergies on the arms under gravity, at the greedy
+#: placement's cost. The projection weighted by M⁻¹ helps the planar arms but not the arms under gravity,
+#: and the optimised proto-tasks save a synergy or two for 5-10 times the cost: both stay options.
 METHODS: dict[str, Method] = {
     "paper": Method("paper", mode="posture", tonic="none", projection="l2", optimize=False),
-    "best": Method("best", mode="auto", tonic="gravity", projection="inertia", optimize=False),
+    "best": Method("best", mode="auto", tonic="gravity", projection="l2", optimize=False),
 }
 
 
