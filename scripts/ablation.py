@@ -183,6 +183,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--readme", type=Path)
     p.add_argument("--json", type=Path)
+    p.add_argument("--from-json", type=Path, nargs="+", metavar="JSON",
+                   help="print (and with --readme write) the table of earlier runs' --json files, later ones "
+                   "overriding earlier cells, instead of running anything")
     p.add_argument("--subsets", action="store_true",
                    help="only the subset/PCA study on the paper's arm, with the greedy and the best method")
     args = p.parse_args(argv)
@@ -191,6 +194,18 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(res, indent=2))
         if args.json:
             args.json.write_text(json.dumps(res, indent=2))
+        return 0
+    if args.from_json:
+        cells: dict[tuple[str, str], dict[str, Any]] = {}
+        for path in args.from_json:
+            for r in json.loads(path.read_text())["rows"]:
+                cells[(r["arm"], r["column"])] = r
+        arms = list(dict.fromkeys(r["arm"] for r in cells.values()))
+        rows = sorted(cells.values(), key=lambda r: (arms.index(r["arm"]), list(COLUMNS).index(r["column"])))
+        table = markdown(rows, [c for c in COLUMNS if any(r["column"] == c for r in rows)], args)
+        print(table)
+        if args.readme:
+            replace_in_readme(args.readme, table)
         return 0
     rows = []
     t_all = time.perf_counter()
