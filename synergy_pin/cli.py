@@ -221,7 +221,13 @@ def _cmd_synthesize(args: argparse.Namespace) -> int:
     from .fileio import check_writable
     from .signals import kinds
     from .storage import save
-    from .synthesis import DevelopmentSettings, Exploration, Method, method, synthesize_with
+    from .synthesis import (
+        DevelopmentSettings,
+        Exploration,
+        Method,
+        method,
+        synthesize_with,
+    )
 
     base = method(args.method)
     chosen = Method(
@@ -327,13 +333,14 @@ def _via_options(args: argparse.Namespace, jt: list[list[float]]) -> tuple[Any, 
 def _solve_requested(args: argparse.Namespace) -> tuple[Any, list[Any]]:
     """Load ``--synergies`` (with ``--robot``/``--adapt``) and solve every requested target."""
     from .storage import load
-    from .tasks import HandReach, Hitting, JointReach, ViaPoint
+    from .tasks import HandReach, Hitting, JointReach, Task, ViaPoint
 
     ee, jt = _targets(args)
     options = _solve_options(args)
     via, t_via, vel = _via_options(args, jt)
     robot = _load_robot(args) if args.robot else None
     syn = load(args.synergies, robot, adapt=args.adapt)
+    hand: list[Task]
     if via is not None:
         hand = [ViaPoint(via, t_via, p, vel, mode=args.hand_mode) for p in ee]
     elif vel is not None:
@@ -416,9 +423,8 @@ def _replay(args: argparse.Namespace) -> int:
     import time
 
     from . import viewer
-    from .viewer.server import check_host
-
     from .fileio import check_writable
+    from .viewer.server import check_host
 
     if args.html is not None:
         check_writable(args.html, inputs=_inputs(args))
@@ -470,7 +476,15 @@ def _cmd_learn(args: argparse.Namespace) -> int:
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .fileio import ensure_dir
-    from .reproduce import adaptation, figures, format_adaptation, format_figures, format_future, format_table1, table1
+    from .reproduce import (
+        adaptation,
+        figures,
+        format_adaptation,
+        format_figures,
+        format_future,
+        format_table1,
+        table1,
+    )
 
     out = ensure_dir(args.out)
     if args.what == "adaptation":

@@ -17,7 +17,8 @@ from .dynamics import inverse_dynamics
 from .exceptions import InvalidInputError
 from .synergies import SynergySet
 from .trajectory import trapezoid_weights
-from .validation import count, seed as check_seed
+from .validation import count
+from .validation import seed as check_seed
 
 __all__ = [
     "evaluate_subsets",

@@ -71,7 +71,8 @@ def with_proto_tasks(base: SynergySet, full: SynergySet, pool: Sequence[Task], n
     (largest err_I, where it cannot meet its conditions at all; else largest
     err_P); its plan Θ0α becomes a response, Φ = D(Θ) its synergy.
     """
-    syn, chosen = base, []
+    syn = base
+    chosen: list[int] = []
     for _ in range(n_add):
         sols = syn.solve_many(list(pool), options=SolveOptions(verify=False, best_fit=True))
         err_i = np.array([s.err_interpolation for s in sols])

@@ -16,7 +16,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from .exceptions import InvalidInputError, UnreachableTargetError
 from .robot import Robot
-from .validation import as_float_array, count, seed as check_seed
+from .validation import as_float_array, count
+from .validation import seed as check_seed
 
 __all__ = [
     "ee_positions",

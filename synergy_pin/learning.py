@@ -61,7 +61,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .dynamics import simulate
-from .exceptions import FingerprintMismatchError, InvalidInputError, SimulationError, SynergyFileError, SynergyPinError
+from .exceptions import (
+    FingerprintMismatchError,
+    InvalidInputError,
+    SimulationError,
+    SynergyFileError,
+    SynergyPinError,
+)
 from .fileio import atomic_path, check_writable, to_jsonable
 from .kinematics import sample_workspace
 from .solver.kernels import combine
@@ -69,7 +75,8 @@ from .solver.projection import within_torque_limits
 from .solver.reach import ReachSolver, SolveOptions
 from .solver.steps import Interpolation, Projection
 from .synergies import SynergySet
-from .validation import count, seed as check_seed
+from .validation import count
+from .validation import seed as check_seed
 
 __all__ = [
     "KINDS",
@@ -457,7 +464,7 @@ def save_map(lmap: LearnedMap, path: str | os.PathLike[str]) -> Path:
         "gp_theta": None if lmap.gp_theta is None else lmap.gp_theta.tolist(),
         "info": lmap.info,
     }
-    arrays = {"alpha": lmap.data.alpha, "beta": lmap.data.beta, "misfit": lmap.data.misfit, "probe": lmap.data.probe,
+    arrays: dict[str, Any] = {"alpha": lmap.data.alpha, "beta": lmap.data.beta, "misfit": lmap.data.misfit, "probe": lmap.data.probe,
               "scales": lmap.scales, "features": lmap.features, "metadata": np.array(json.dumps(to_jsonable(meta)))}
     with atomic_path(target) as tmp:
         with open(tmp, "wb") as fh:

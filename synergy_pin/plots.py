@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import matplotlib
 
@@ -63,7 +63,7 @@ def _boundary(robot: Robot) -> NDArray[np.float64] | None:
 def fig1_exploration(
     robot: Robot,
     sets: dict[str, SynergySet],
-    solutions: dict[str, Sequence[Solution]],
+    solutions: Mapping[str, Sequence[Solution]],
     path: str | os.PathLike[str],
     *,
     labels: dict[str, str] | None = None,

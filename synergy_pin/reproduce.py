@@ -290,6 +290,7 @@ def format_future(rec: dict[str, Any]) -> str:
                 last = cur[kind]["curve"][-1]
                 lines.append(f"  {kind}: {last['trials']} trials -> {last['hand_error_mean']:.1e} m mean, "
                              f"{last['hand_error_max']:.1e} m max")
+    return "\n".join(lines)
 
 
 #: The paper's claim tested by :func:`adaptation` (Discussion).

@@ -34,7 +34,8 @@ from .kinematics import ee_positions, sample_workspace, straight_line_paths
 from .robot import Robot
 from .robot.checks import SINGULAR_BELOW
 from .trajectory import time_grid
-from .validation import as_float_array, check_memory, count, positive, seed as check_seed
+from .validation import as_float_array, check_memory, count, positive
+from .validation import seed as check_seed
 
 __all__ = [
     "Signals",

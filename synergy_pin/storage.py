@@ -28,7 +28,13 @@ from typing import Any, Callable, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from .exceptions import FingerprintMismatchError, InvalidInputError, RobotLoadError, SynergyFileError, SynergyPinWarning
+from .exceptions import (
+    FingerprintMismatchError,
+    InvalidInputError,
+    RobotLoadError,
+    SynergyFileError,
+    SynergyPinWarning,
+)
 from .fileio import atomic_path, check_writable, to_jsonable
 from .npyio import read_npz
 from .robot import Robot

@@ -36,7 +36,8 @@ from .solver.hand import CRITERIA
 from .synergies import SynergySet
 from .tasks import HandReach
 from .trajectory import Trajectory
-from .validation import check_memory, count, positive, seed as check_seed
+from .validation import check_memory, count, positive
+from .validation import seed as check_seed
 
 #: Options of the many solves of error maps: errors only, closest plan inside the limits when a target cannot be met.
 _EVALUATE = SolveOptions(verify=False, best_fit=True)
@@ -197,6 +198,7 @@ def reduce(
         meta["proto_tasks"] = tr.q[:, -1].tolist()
         meta["proto_tasks_hand"] = hand.tolist()
     else:
+        assert proto_targets is not None  # exactly one of the two was given (checked above)
         tr = full.interpolate(proto_targets).trajectory
         meta["proto_tasks"] = np.asarray(proto_targets, dtype=float).tolist()
     meta["n_exploration_signals"] = full.n_synergies

@@ -204,3 +204,23 @@ def test_cli_via_hitting_learn(reduced: sp.SynergySet, tmp_path: Path) -> None:
     assert json.loads(used.stdout)[0]["controller"] == "learned"
     other = sp.save(reduced.subset([0, 1, 2]), tmp_path / "other.npz")
     _one_line(_cli("solve", "--synergies", str(other), *target, "--learned-map", str(out)), "learned map")
+
+
+def test_format_future_prints_every_part_of_the_record() -> None:
+    """The digest ``reproduce future`` prints is a string with each study's numbers (it once returned None)."""
+    from synergy_pin.reproduce import format_future
+
+    study = {
+        "set": "reduced", "n_synergies": 8,
+        "via": {"refined": {"err_via_max": 1.5e-5, "hand_error_max": 2.5e-6}, "open_loop": {"err_via_max": 3.5e-4}},
+        "hitting": {"refined": {"err_final_velocity_rel_max": 0.009}, "open_loop": {"err_final_velocity_rel_max": 0.2}},
+    }
+    row = {"set": "full", "n_synergies": 90, "via": {"err_interpolation_mean": 1e-15, "err_via_mean": 4e-4},
+           "hitting": {"err_interpolation_mean": 2e-15}}
+    curve = [{"trials": 500, "hand_error_mean": 1.5e-3, "hand_error_max": 5.8e-3}]
+    rec = {"planar_arm_2dof": [study], "ur5": [], "development_table": {"rows": [row]},
+           "learning": {"planar_arm_2dof": {"exact_D": {"hand_error_mean": 1e-6}, "linear": {"curve": curve}}}}
+    text = format_future(rec)
+    assert isinstance(text, str)
+    assert "planar_arm_2dof, reduced (8)" in text and "1.5e-05" in text
+    assert "full (90)" in text and "500 trials" in text and "5.8e-03" in text

@@ -77,7 +77,7 @@ class ModelIssue:
 
 def principal_moments(inertia: NDArray[np.float64]) -> NDArray[np.float64]:
     """Principal moments (3,) [kg·m²], ascending, of a symmetric (3, 3) inertia tensor."""
-    return np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
+    return np.asarray(np.linalg.eigvalsh(0.5 * (inertia + inertia.T)), dtype=np.float64)
 
 
 def model_issues(facts: UrdfFacts, model: pin.Model, source: str) -> list[ModelIssue]:

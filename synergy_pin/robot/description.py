@@ -17,10 +17,14 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-
-from ..exceptions import InvalidInputError, ModelCheckError, RobotLoadError, SynergyPinWarning
-from ..threads import limit_blas_threads
+from ..exceptions import (
+    InvalidInputError,
+    ModelCheckError,
+    RobotLoadError,
+    SynergyPinWarning,
+)
 from ..limits import LIMIT_TOLERANCE, JointLimits, TorqueLimits
+from ..threads import limit_blas_threads
 from ..validation import as_float_array, count
 from . import loading
 from .cards import ModelCard, load_card

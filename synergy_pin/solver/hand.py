@@ -83,7 +83,7 @@ def _hand(robot: Robot, data: pin.Data, q: NDArray[np.float64], axes: list[int])
 def min_metric_solution(A: NDArray[np.float64], b: NDArray[np.float64], Winv_half: NDArray[np.float64] | None) -> NDArray[np.float64]:
     """argmin αᵀWα s.t. A α = b, with ``Winv_half`` = W^{-1/2} (``None``: W = I)."""
     if Winv_half is None:
-        return np.linalg.lstsq(A, b, rcond=None)[0]
+        return np.asarray(np.linalg.lstsq(A, b, rcond=None)[0], dtype=np.float64)
     z = np.linalg.lstsq(A @ Winv_half, b, rcond=None)[0]
     return Winv_half @ z
 

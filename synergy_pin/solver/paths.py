@@ -109,7 +109,7 @@ def interpolate_paths(
         if rows not in mats:
             mats[rows] = constraint_matrix(theta.q, theta.v, q0, rows)
         C = mats[rows]
-        conditions = hand_path_conditions(robot, theta, q0, _hand_points(cond, i, batch.hand, N), vel)
+        conditions = hand_path_conditions(robot, theta, q0, _hand_points(cond, int(i), batch.hand, N), vel)
         sol = solve_hand_path(
             conditions, C, np.zeros(C.shape[0]), alpha[i], metric=metric, bounds=bounds, best_fit=best_fit,
             what=f"the hand conditions of task {i} (via-point, target{', final velocity' if vel is not None else ''})",

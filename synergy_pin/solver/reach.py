@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from functools import cached_property
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -166,7 +166,7 @@ class ReachResult:
                     torque_limits_active=bool(proj.torque_limited[i]),
                     torque_saturated=bool(proj.saturated[i]),
                     hand_space=bool(b.hand_space is not None and b.hand_space[i]),
-                    hand_target=None if not b.is_hand[i] else b.hand[i].copy(),
+                    hand_target=b.hand[i].copy() if b.is_hand[i] and b.hand is not None else None,
                 )
             )
         return out
@@ -221,7 +221,7 @@ class ReachSolver:
         """W (nv, nv) of the projection's metric, ``None`` for the paper's L2."""
         if self.projection == "l2":
             return None
-        return np.linalg.inv(mass_matrix(self.robot, self.q0))
+        return np.asarray(np.linalg.inv(mass_matrix(self.robot, self.q0)), dtype=np.float64)
 
     @cached_property
     def projector(self) -> Projector:
@@ -518,7 +518,7 @@ class ReachSolver:
         return self._evaluate(batch, options, chunk)
 
     def _evaluate(self, batch: ReachBatch, options: SolveOptions, chunk: int) -> Evaluation:
-        parts: dict[str, list[NDArray[np.float64]]] = {"i": [], "p": [], "f": [], "e": [], "h": [], "s": [], "r": [], "w": []}
+        parts: dict[str, list[NDArray[Any]]] = {"i": [], "p": [], "f": [], "e": [], "h": [], "s": [], "r": [], "w": []}
         for s in range(0, batch.size, chunk):
             res = self.run(batch.take(slice(s, s + chunk)), options)
             parts["i"].append(res.interpolation.err_interpolation)

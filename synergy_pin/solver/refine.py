@@ -235,7 +235,7 @@ def _lm_step(
     """
     P = Jr.T @ Jr + lam * gram
     q = Jr.T @ r
-    free = np.linalg.solve(P, -q)
+    free: NDArray[np.float64] = np.asarray(np.linalg.solve(P, -q), dtype=np.float64)
     parts_R, parts_c, parts_lo, parts_hi = [], [], [], []
     n1, nv = q_sim.shape
     if torque is not None:

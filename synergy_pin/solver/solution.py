@@ -122,7 +122,7 @@ class Solution:
             qT, vT = self.forward.q[0, -1], self.forward.v[0, -1]
             out["err_forward"] = float(np.sqrt(np.sum(r.difference(qT, self.q_target) ** 2) + np.sum(vT**2)))
             by_hand = self.hand_target is not None and (self.hand_space or self.refined)
-            goal = self.hand_target if by_hand else ee_positions(r, self.q_target)
+            goal = self.hand_target if by_hand and self.hand_target is not None else ee_positions(r, self.q_target)
             dp = ee_positions(r, qT) - goal
             out["err_forward_ee"] = float(np.sqrt(np.sum(dp**2) + np.sum(ee_velocities(r, qT, vT) ** 2)))
         return out

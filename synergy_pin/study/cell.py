@@ -39,11 +39,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..evaluation import landing_report
 from ..robot import Robot
 from ..robot.variation import scale_body
 from ..synergies import SynergySet
-from ..evaluation import landing_report
-from ..synthesis import DevelopmentSettings, Exploration, Synthesis, held_out_report, synthesize
+from ..synthesis import (
+    DevelopmentSettings,
+    Exploration,
+    Synthesis,
+    held_out_report,
+    synthesize,
+)
 from ..trajectory import Trajectory
 from .spec import Cell
 

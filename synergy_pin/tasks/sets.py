@@ -8,7 +8,8 @@ from numpy.typing import NDArray
 from ..exceptions import InvalidInputError, UnreachableTargetError
 from ..kinematics import ee_positions, inverse_kinematics
 from ..robot import Robot
-from ..validation import count, positive, seed as check_seed
+from ..validation import count, positive
+from ..validation import seed as check_seed
 
 __all__ = ["circle_targets", "reach_targets"]
 

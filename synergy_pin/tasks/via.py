@@ -186,11 +186,11 @@ class _HandPath(TimedTask):
             n_rows: int | None = None
         else:
             n_rows = n
-        vT = np.zeros(robot.nv)
+        vT: NDArray[np.float64] = np.zeros(robot.nv)
         if v is not None:
             axes = list(robot.task_axes)
             J = ee_jacobians(robot, qt)[axes]
-            vT = np.linalg.lstsq(J, v[axes], rcond=None)[0]
+            vT = np.asarray(np.linalg.lstsq(J, v[axes], rcond=None)[0], dtype=np.float64)
             if float(np.linalg.norm(J @ vT - v[axes])) > 1e-9 * max(1.0, float(np.linalg.norm(v))):
                 raise UnreachableTargetError(
                     f"the arm cannot move its hand at {v.tolist()} m/s at the target (the target posture is singular); "
