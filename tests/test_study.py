@@ -78,6 +78,20 @@ factors = [0.5, 1.0, 2.0]
     assert [c.id for c in again.cells] == [c.id for c in parse_study(TINY, "tiny.toml").cells]
 
 
+def test_method_is_an_axis_and_the_record_says_which_ran() -> None:
+    """`[development] method`: the synthesis method of `synergy-pin synthesize --method` (default "best")."""
+    one = TINY.replace("seeds = [0, 1]", "seeds = [0]").replace('["random", "minimum-jerk"]', '"random"')
+    assert parse_study(one, "a.toml").cells[0].method == "best"
+    study = parse_study(one.replace("max_synergies = 8", 'max_synergies = 8\nmethod = ["paper", "best"]'), "m.toml")
+    assert study.axes == ("method",)
+    paper, best = study.cells
+    assert (paper.method, best.method) == ("paper", "best") and paper.id != best.id
+    rec = run_cell(paper).record
+    assert rec["status"] == "ok", rec["error"]
+    assert rec["params"]["development"]["method"] == "paper"
+    assert rec["result"]["method"]["name"] == "paper" and rec["result"]["method"]["mode"] == "posture"
+
+
 @pytest.mark.parametrize(
     "text, key",
     [
@@ -91,6 +105,7 @@ factors = [0.5, 1.0, 2.0]
         ('robots = ["planar_arm_2dof"]\n[bodies.x]\nlinks = ["forearm"]\nmass = 1\n', "bodies.x.factors"),
         ('robots = ["planar_arm_2dof"]\n[evaluation]\nheld_out = [5, 10]\n', "evaluation.held_out"),
         ('robots = ["planar_arm_2dof"\n', "not valid TOML"),
+        ('robots = ["planar_arm_2dof"]\n[development]\nmethod = "fastest"\n', "development.method"),
     ],
 )
 def test_bad_study_file_is_one_line_naming_the_key(text: str, key: str, tmp_path: Path,

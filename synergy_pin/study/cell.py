@@ -48,7 +48,7 @@ from ..synthesis import (
     Exploration,
     Synthesis,
     held_out_report,
-    synthesize,
+    synthesize_with,
 )
 from ..trajectory import Trajectory
 from .spec import Cell
@@ -136,9 +136,10 @@ def _robots(cell: Cell) -> tuple[Robot, Robot]:
 
 
 def _synthesize(cell: Cell, robot: Robot) -> Synthesis:
-    """The one pipeline, :func:`synergy_pin.synthesis.synthesize`, with the cell's settings."""
-    return synthesize(
+    """The one pipeline, :func:`synergy_pin.synthesis.synthesize_with`, with the cell's settings and method."""
+    return synthesize_with(
         robot,
+        cell.method,
         Exploration(cell.kind, cell.n_signals, cell.duration, cell.n_steps),
         DevelopmentSettings(cell.target_error, cell.max_synergies, cell.grid_size, cell.n_initial),
         seed=cell.seed,
@@ -157,6 +158,7 @@ def _result(syn: Synthesis) -> dict[str, Any]:
         "max_err_projection": s["max_err_projection"],
         "grid_size": s["grid_size"],
         "history_mean_err_projection": [st.mean_error for st in dev.steps],
+        "method": syn.synergies.info.get("method"),
         "held_out": None if syn.held_out is None else syn.held_out.record(),
     }
 

@@ -39,7 +39,7 @@ __all__ = ["write_report", "rows", "adaptation_data", "Table"]
 
 #: Parameter columns of a row, in the order tables group by them.
 PARAMS = ("robot", "body", "body_factor", "kind", "n_signals", "duration", "n_steps", "target_error",
-          "max_synergies", "grid_size", "held_out", "seed")
+          "max_synergies", "grid_size", "method", "held_out", "seed")
 COMPARISONS = ("unchanged", "adapted", "resynthesized")
 
 
@@ -71,6 +71,7 @@ def row(rec: dict[str, Any]) -> dict[str, Any]:
         "target_error": p["development"]["target_error"],
         "max_synergies": p["development"]["max_synergies"],
         "grid_size": p["development"]["grid_size"],
+        "method": p["development"].get("method"),  # records before methods: None
         "held_out": p["held_out"],
         "seed": p["seed"],
         "fingerprint": _get(rec, "robot", "fingerprint"),

@@ -20,6 +20,7 @@ list is an axis. The file::
     max_synergies = 12
     grid_size = 900
     n_initial = 2                       # single value only
+    method = "best"                     # or "paper", or a list of both (synergy_pin.synthesis.METHODS)
 
     [evaluation]
     held_out = 25                       # forward-checked reaches off the grid (0: none)
@@ -154,6 +155,7 @@ class Cell:
     compare_adaptation: bool = False
     threads: int = 1
     reaches: int = 0
+    method: str = "best"
 
     def params(self) -> dict[str, Any]:
         """The cell's parameters as JSON: what its record is keyed on."""
@@ -163,7 +165,7 @@ class Cell:
             "exploration": {"kind": self.kind, "n_signals": self.n_signals, "duration": self.duration,
                             "n_steps": self.n_steps},
             "development": {"target_error": self.target_error, "max_synergies": self.max_synergies,
-                            "grid_size": self.grid_size, "n_initial": self.n_initial},
+                            "grid_size": self.grid_size, "n_initial": self.n_initial, "method": self.method},
             "seed": self.seed,
             "held_out": self.held_out,
             "compare_adaptation": self.compare_adaptation,
@@ -182,7 +184,7 @@ class Cell:
 
     def describe(self) -> str:
         """Short human-readable label."""
-        return (f"{self.robot.name} [{self.body.label}] {self.kind}×{self.n_signals} seed {self.seed}")
+        return (f"{self.robot.name} [{self.body.label}] {self.kind}×{self.n_signals} {self.method} seed {self.seed}")
 
 
 @dataclass(frozen=True)
@@ -283,7 +285,7 @@ def _freeze(v: Any) -> Any:
 
 _TOP = ("name", "robots", "seeds", "exploration", "development", "evaluation", "solver", "bodies", "adaptation")
 _EXPLORATION = ("kind", "n_signals", "duration", "n_steps")
-_DEVELOPMENT = ("target_error", "max_synergies", "grid_size", "n_initial")
+_DEVELOPMENT = ("target_error", "max_synergies", "grid_size", "n_initial", "method")
 _ROBOT = ("name", "end_effector", "lock", "span")
 _BODY = ("links", "mass", "length", "factors")
 
@@ -366,6 +368,14 @@ def parse_study(text: str, path: str = "<study>", *, kinds: Sequence[str] | None
 
     ex = r.table(doc, "exploration", _EXPLORATION)
 
+    def method_name(key: str, v: Any) -> str:
+        from ..synthesis import METHODS
+
+        s = r.string(key, v)
+        if s not in METHODS:
+            raise r.fail(key, f"unknown method {s!r}; choose one of {', '.join(METHODS)}")
+        return s
+
     def kind(key: str, v: Any) -> str:
         s = r.string(key, v)
         if s not in kinds:
@@ -383,6 +393,7 @@ def parse_study(text: str, path: str = "<study>", *, kinds: Sequence[str] | None
         "target_error": r.values("development.target_error", dev.get("target_error", 1e-3), r.number),
         "max_synergies": r.values("development.max_synergies", dev.get("max_synergies", 12), r.integer(1)),
         "grid_size": r.values("development.grid_size", dev.get("grid_size", 900), r.integer(4)),
+        "method": r.values("development.method", dev.get("method", "best"), method_name),
     }
     n_initial = r.values("development.n_initial", dev.get("n_initial", 2), r.integer(1), axis=False)[0]
     ev = r.table(doc, "evaluation", ("held_out", "reaches"))
@@ -397,10 +408,10 @@ def parse_study(text: str, path: str = "<study>", *, kinds: Sequence[str] | None
         raise r.fail("adaptation.compare", f"expected true or false, got {_show(compare)}")
 
     cells = tuple(
-        Cell(name, rob, body, k, n, T, N, e, m, g, n_initial, s, held_out, compare, threads, reaches)
-        for rob, body, k, n, T, N, e, m, g, s in itertools.product(
+        Cell(name, rob, body, k, n, T, N, e, m, g, n_initial, s, held_out, compare, threads, reaches, how)
+        for rob, body, k, n, T, N, e, m, g, how, s in itertools.product(
             robots, bodies, axes["kind"], axes["n_signals"], axes["duration"], axes["n_steps"],
-            axes["target_error"], axes["max_synergies"], axes["grid_size"], seeds,
+            axes["target_error"], axes["max_synergies"], axes["grid_size"], axes["method"], seeds,
         )
     )
     named_axes = [k for k, v in (("robot", robots), ("body", bodies), *axes.items(), ("seed", seeds)) if len(v) > 1]
