@@ -22,14 +22,17 @@ Columns (each adds one lever to "+ hand space", the last combines them):
 - ``+ optimised``: and the proto-tasks moved continuously after the greedy placement;
 - ``+ tonic ramp`` / ``+ tonic gravity``: and the tonic torque outside the synergies;
 - ``+ weighted``: and the projection weighted by M(q0)⁻¹;
-- ``best``: hand space, optimised proto-tasks and tonic gravity together (the weighted projection helps
-  only the planar arms). ``synergy-pin synthesize``'s default method is "+ tonic gravity", without the
-  optimisation's cost.
+- ``+ gravity, optimised``: hand space, optimised proto-tasks and tonic gravity together (the weighted
+  projection helps only the planar arms). ``synergy-pin synthesize``'s default method (``best``) is
+  "+ tonic gravity", without the optimisation's cost.
+
+``--subsets`` runs the paper's subset and PCA comparison on its arm with ``greedy`` and with
+``+ weighted, optimised`` (the weighted projection and optimised proto-tasks, the planar arms' best).
 
 Examples::
 
     python scripts/ablation.py --readme README.md --json results/ablation.json
-    python scripts/ablation.py --arms planar_arm_3dof --columns greedy best
+    python scripts/ablation.py --arms planar_arm_3dof --columns greedy "+ gravity, optimised"
 """
 
 from __future__ import annotations
@@ -64,8 +67,12 @@ COLUMNS: dict[str, tuple[str, bool, str, str]] = {
     "+ tonic ramp": ("auto", False, "ramp", "l2"),
     "+ tonic gravity": ("auto", False, "gravity", "l2"),
     "+ weighted": ("auto", False, "none", "inertia"),
-    "best": ("auto", True, "gravity", "l2"),
+    "+ gravity, optimised": ("auto", True, "gravity", "l2"),
 }
+#: Columns of JSON files written before a column was renamed.
+RENAMED = {"best": "+ gravity, optimised"}
+#: The subset study's second method (the planar arms' best: no gravity to take out).
+SUBSET_COLUMN, SUBSET_METHOD = "+ weighted, optimised", ("auto", True, "none", "inertia")
 TARGET_ERROR = 1e-3
 LANDING = 2e-3
 START, END = "<!-- ablation:start -->", "<!-- ablation:end -->"
@@ -113,7 +120,7 @@ def run_cell(arm: str, column: str, explored: tuple[Any, sp.SynergySet], args: a
 
 def subset_study_best(args: argparse.Namespace) -> dict[str, Any]:
     """The paper's subset and PCA comparison (13 circle targets, 100 random subsets) with the paper's method
-    and with the ``best`` column's, on the paper's arm with random exploration."""
+    and with :data:`SUBSET_METHOD`, on the paper's arm with random exploration."""
     from synergy_pin.comparison import subset_study
     from synergy_pin.kinematics import inverse_kinematics
     from synergy_pin.tasks import circle_targets
@@ -122,8 +129,8 @@ def subset_study_best(args: argparse.Namespace) -> dict[str, Any]:
     _, full0 = explore(robot, Exploration("random", 90), seed=args.seed)
     qt = np.stack([inverse_kinematics(robot, p) for p in circle_targets(robot)])
     out: dict[str, Any] = {}
-    for column in ("greedy", "best"):
-        mode, optimize, tonic, projection = COLUMNS[column]
+    for column, how in (("greedy", COLUMNS["greedy"]), (SUBSET_COLUMN, SUBSET_METHOD)):
+        mode, optimize, tonic, projection = how
         full = full0.with_tonic(tonic).with_projection(projection)
         dev = develop(full, target_error=TARGET_ERROR, max_synergies=12, grid_size=900, seed=args.seed, mode=mode,
                       optimize=optimize)
@@ -187,7 +194,7 @@ def main(argv: list[str] | None = None) -> int:
                    help="print (and with --readme write) the table of earlier runs' --json files, later ones "
                    "overriding earlier cells, instead of running anything")
     p.add_argument("--subsets", action="store_true",
-                   help="only the subset/PCA study on the paper's arm, with the greedy and the best method")
+                   help="only the subset/PCA study on the paper's arm, with the greedy and the weighted, optimised method")
     args = p.parse_args(argv)
     if args.subsets:
         res = subset_study_best(args)
@@ -199,6 +206,7 @@ def main(argv: list[str] | None = None) -> int:
         cells: dict[tuple[str, str], dict[str, Any]] = {}
         for path in args.from_json:
             for r in json.loads(path.read_text())["rows"]:
+                r["column"] = RENAMED.get(r["column"], r["column"])
                 cells[(r["arm"], r["column"])] = r
         arms = list(dict.fromkeys(r["arm"] for r in cells.values()))
         rows = sorted(cells.values(), key=lambda r: (arms.index(r["arm"]), list(COLUMNS).index(r["column"])))
