@@ -52,6 +52,11 @@ PREVIOUS = {
 START, END = "<!-- arms-table:start -->", "<!-- arms-table:end -->"
 
 
+def _method_name(method: Any) -> str:
+    """The method's name from a record: older records store the name, newer ones the whole recipe."""
+    return str(method.get("name", method)) if isinstance(method, dict) else str(method)
+
+
 def markdown(records: list[dict[str, Any]]) -> str:
     head = (
         "| arm | joints (nv) | exploration | synergies at err_P < 1e-3 (before) | mean err_P (grid) "
@@ -77,10 +82,12 @@ def markdown(records: list[dict[str, Any]]) -> str:
             f"| {h['refined_hand_max']:.1e} | {h['refined_speed_max']:.1e} | {h['failures']} / {h['n']} "
             f"| {h['iterations_mean']:.1f} ({h['iterations_max']}) | {rec['run']['seconds']['cell']:.1f} |"
         )
+    methods = sorted({_method_name(rec["result"].get("method", "paper")) for rec in records})
     note = (
-        f"\nSeed 0; T = 1 s, N = 1000 steps; development grid of 900 targets, cap {cap} synergies, hand-space "
-        "proto-tasks on the redundant arms; (before): the count without joint and torque limits and with posture "
-        "proto-tasks. Reaches: 25 held-out hand targets 8-20 cm from the start hand position "
+        f"\nSeed 0; T = 1 s, N = 1000 steps; development grid of 900 targets, cap {cap} synergies, synthesis method "
+        f"{' / '.join(f'`{m}`' for m in methods)} (`best` is the default: hand-space proto-tasks on the redundant "
+        "arms, the gravity torque g(q(t)) outside the synergies); (before): the paper's method before the joint and torque "
+        "limits, with posture proto-tasks and all torque from the synergies. Reaches: 25 held-out hand targets 8-20 cm from the start hand position "
         "(`tasks.reach_targets`, seed 1000), solved with the joint and torque limits. A refined reach fails unless "
         f"its hand ends within {LAND_M:g} m of the target at most {SPEED_M_S:g} m/s, its simulated path stays inside "
         "the joint limits and its torques within the effort limits. err_P in N·m·s^½. Wall time: one cell on one "
