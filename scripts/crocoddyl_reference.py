@@ -30,7 +30,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 #: The joint displacement of the reach [rad] (the same constant is in scripts/benchmark.py).
-DQ = np.array([0.2, -0.15, 0.1, 0.1, -0.1, 0.05])
+#: The last wrist joint stays (it does not move the hand; scripts/benchmark.py explains).
+DQ = np.array([0.2, -0.15, 0.1, 0.1, -0.1, 0.0])
 T, N = 1.0, 1000
 
 

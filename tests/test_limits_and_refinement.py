@@ -112,6 +112,30 @@ def test_refinement_never_increases_the_error(small: sp.SynergySet) -> None:
     assert sum(r.err_forward_ee < 1e-4 for r in refined) >= len(refined) - 1
 
 
+def test_refinement_reuses_its_jacobian_by_broyden_updates(small: sp.SynergySet, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A step that cuts the residual tenfold updates the Jacobian from its own simulation (no K new runs)."""
+    from synergy_pin.solver import refine as refine_module
+
+    rows: list[int] = []
+    real = refine_module.simulate
+
+    def counting(robot: sp.Robot, u: np.ndarray, *args: object, **kwargs: object) -> object:
+        rows.append(len(u))
+        return real(robot, u, *args, **kwargs)
+
+    targets = workspace_grid(small.robot, 49).q[::6][1:8]
+    monkeypatch.setattr(refine_module, "simulate", counting)
+    refined = small.solve_many(q_targets=targets, refine=True)
+    monkeypatch.undo()
+    K = small.n_synergies
+    assert all(r.err_forward_ee < 1e-6 for r in refined)
+    steps = sum(r.iterations for r in refined)
+    assert steps > len(refined), "expected some reaches to need more than one step"
+    # Measuring the Jacobian afresh before every step would simulate K mixes per step, plus the step itself.
+    assert sum(rows) < steps * (K + 1)
+    assert sum(rows) >= len(refined) * K + steps  # the first Jacobian of each reach is always measured
+
+
 def test_refinement_lands_hand_targets(random_set: sp.SynergySet) -> None:
     p0 = ee_positions(random_set.robot, random_set.q0)
     targets = p0[None] + np.array([[0.1, 0.05, 0.0], [-0.08, 0.1, 0.0], [0.05, -0.12, 0.0]])

@@ -18,8 +18,12 @@ sensitivities S = ∂x(T)/∂β come from one batched simulation of the K
 perturbed mixes per task (finite differences: all tasks and directions in
 lockstep), or from the variational equations along the trajectory with
 Pinocchio's ``computeABADerivatives`` (:func:`variational_sensitivities`,
-kept for comparison; ``scripts/benchmark.py`` times both). The best iterate
-is kept, so a refined reach is never worse than the open-loop one.
+kept for comparison; ``scripts/benchmark.py`` times both). After a step that
+cuts the residual tenfold (the near-linear regime of most reaches) the
+Jacobian of the landing residual is updated by Broyden's rank-one rule from
+that step's own simulation, and measured afresh after slower steps or when a
+secant step fails, so most steps cost one simulation instead of K + 1. The
+best iterate is kept, so a refined reach is never worse than the open-loop one.
 """
 
 from __future__ import annotations
@@ -43,6 +47,9 @@ __all__ = ["Refinement", "RefineTargets", "refine", "variational_sensitivities",
 
 #: Default landing tolerance on ‖r‖: 1 µm at the hand (the requirement is 0.1 mm).
 DEFAULT_TOL = 1e-6
+#: An accepted step that cuts the residual at least this much updates the Jacobian by Broyden's rule;
+#: a slower one has it measured afresh by finite differences.
+SECANT_RATIO = 0.1
 
 
 @dataclass(frozen=True)
@@ -157,6 +164,7 @@ def refine(
     lam = np.full(M, np.nan)
     S_cache: dict[int, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
     need_jac = np.ones(M, dtype=bool)
+    fresh = np.zeros(M, dtype=bool)  # Jr of reach i is a finite-difference one at its current β
     for _ in range(max_iter):
         active = np.flatnonzero(rn > tol)
         if active.size == 0:
@@ -176,6 +184,7 @@ def refine(
                 Sq = (fq[row] - traj_q[i][None]) / eps[row][:, None, None]  # (K, N+1, nv)
                 S_cache[int(i)] = (Jr, np.ascontiguousarray(Sq.transpose(1, 2, 0)))
                 need_jac[i] = False
+                fresh[i] = True
         cand = np.empty((active.size, K))
         for row, i in enumerate(active):
             Jr, Sq = S_cache[int(i)]
@@ -191,10 +200,24 @@ def refine(
             iters[i] += 1
             ok_limits = joint_limits is None or _excess(joint_limits, sim.q[row]) <= _excess(joint_limits, traj_q[i]) + 1e-12
             if rcn[row] < rn[i] and ok_limits:
+                # Accepted: update the residual Jacobian by Broyden's rank-one rule instead of K more
+                # simulations (the step's own simulation measured the secant); the path sensitivities Sq
+                # of the joint-limit rows stay those of the last finite differences, and the acceptance
+                # test above still checks the simulated path itself.
+                # Only while the step cut the residual tenfold (the model is near linear there); a
+                # slower step means the nonlinearity matters, and the Jacobian is measured afresh.
+                if rcn[row] <= SECANT_RATIO * rn[i]:
+                    Jr, Sq = S_cache[int(i)]
+                    step, dr = cand[row] - beta[i], rc[row] - r[i]
+                    S_cache[int(i)] = (Jr + np.outer(dr - Jr @ step, step) / max(float(step @ step), 1e-300), Sq)
+                    fresh[i] = False
+                else:
+                    need_jac[i] = True
                 beta[i], rn[i], r[i] = cand[row], rcn[row], rc[row]
                 traj_q[i], traj_v[i], traj_a[i] = sim.q[row], sim.v[row], sim.a[row]
                 lam[i] /= 3.0
-                need_jac[i] = True
+            elif not fresh[i]:
+                need_jac[i] = True  # a secant Jacobian failed: measure it afresh at β before damping more
             else:
                 lam[i] *= 10.0
     t = forward0.t
