@@ -86,9 +86,9 @@ def markdown(records: list[dict[str, Any]]) -> str:
     note = (
         f"\nSeed 0; T = 1 s, N = 1000 steps; development grid of 900 targets, cap {cap} synergies, synthesis method "
         f"{' / '.join(f'`{m}`' for m in methods)} (`best` is the default: hand-space proto-tasks on the redundant "
-        "arms, the gravity torque g(q(t)) outside the synergies); (before): the paper's method before the joint and torque "
-        "limits, with posture proto-tasks and all torque from the synergies. Reaches: 25 held-out hand targets 8-20 cm from the start hand position "
-        "(`tasks.reach_targets`, seed 1000), solved with the joint and torque limits. A refined reach fails unless "
+        "arms, the gravity torque g(q(t)) outside the synergies); (before): the paper's method before the joint "
+        "and torque limits, with posture proto-tasks and all torque from the synergies. Reaches: 25 held-out hand "
+        "targets 8-20 cm from the start hand position (`tasks.reach_targets`, seed 1000), solved with the joint and torque limits. A refined reach fails unless "
         f"its hand ends within {LAND_M:g} m of the target at most {SPEED_M_S:g} m/s, its simulated path stays inside "
         "the joint limits and its torques within the effort limits. err_P in N·m·s^½. Wall time: one cell on one "
         "Dask worker (one thread)."
