@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import helpers
 import synergy_pin as sp
 from synergy_pin import cli
 from synergy_pin.kinematics import ee_positions, skeleton
@@ -239,6 +240,28 @@ def test_four_cells_on_a_two_worker_local_cluster(tiny_study: tuple[Path, Path])
     again = _cli("study", str(spec), "--out", str(out), "--quiet")
     assert again.returncode == 0 and "0 run now, 4 already recorded" in again.stdout
     assert len(_records(out)) == 4
+
+
+@pytest.mark.skipif(not helpers.has_proc_net(), reason="reads processes and sockets from Linux's /proc")
+def test_local_cluster_listens_on_loopback_only() -> None:
+    """The embedded cluster (scheduler, dashboard, workers) opens no port beyond this machine."""
+    from synergy_pin.study.runner import local_cluster
+
+    cluster = local_cluster(1)
+    try:
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        pids = {os.getpid()}
+        deadline = time.monotonic() + 30
+        while len(pids) < 2 and time.monotonic() < deadline:  # the worker's process (a child, or a grandchild)
+            pids |= {c for p in list(pids) for c in helpers.children(p)}
+            time.sleep(0.1)
+        sockets = [s for pid in pids for s in helpers.listening_sockets(pid)]
+        dashboard = int(cluster.dashboard_link.split(":")[2].split("/")[0])
+        assert dashboard in {port for _, port in sockets}, (cluster.dashboard_link, sockets)
+        outward = {a for a, _ in sockets if a not in ("127.0.0.1", "::1")}
+        assert not outward, f"the study's cluster listens beyond loopback: {sockets}"
+    finally:
+        cluster.close()
 
 
 def test_killed_study_resumes_with_every_cell_once(tiny_study: tuple[Path, Path], tmp_path: Path) -> None:

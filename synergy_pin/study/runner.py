@@ -72,10 +72,11 @@ def local_cluster(workers: int | None = None, threads: int = 1) -> Any:
     n = workers if workers is not None else max(1, os.cpu_count() or 1)
     if n < 1:
         raise InvalidInputError(f"--workers must be ≥ 1, got {n}")
-    # ":0": the scheduler's HTTP server (dashboard, health checks) on a free port, not 8787, which
-    # another cluster on the machine may hold (with None it still binds 8787, warning when taken).
+    # The scheduler's HTTP server (dashboard, health checks) on a free loopback port: not 8787, which
+    # another cluster on the machine may hold (with None it still binds 8787, warning when taken), and
+    # not ":0", which listens on every interface. The scheduler and workers bind to loopback already.
     return LocalCluster(
-        n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+        n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
         silence_logs=logging.ERROR,
         env={"SYNERGY_PIN_THREADS": str(threads), "SYNERGY_PIN_BLAS_THREADS": "1"},
     )
