@@ -218,6 +218,9 @@ def _inputs(args: argparse.Namespace, robot: Any = None) -> dict[str, str]:
 
 # ------------------------------------------------------------------- commands
 def _cmd_synthesize(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .dynamics import gravity_torque
     from .fileio import check_writable
     from .signals import kinds
     from .storage import save
@@ -282,7 +285,12 @@ def _cmd_synthesize(args: argparse.Namespace) -> int:
     print(f"held-out reaches ({held['n_targets']}, {held['mode']} targets): " + _held_out_text(held))
     m = result.synergies.info["method"]
     posed = {"hand": "hand targets solved in hand space", "posture": "postures"}[result.development.mode]
-    print(f"method {m['name']}: proto-tasks posed as {posed}, tonic torque {m['tonic']}, "
+    tonic = m["tonic"]
+    if tonic != "none":
+        postures = np.vstack([result.synergies.q0[None], result.synergies.theta.q[:, -1]])
+        if float(np.max(np.abs(gravity_torque(robot, postures)))) < 1e-12:
+            tonic += " (zero on this arm: gravity loads none of its joints)"
+    print(f"method {m['name']}: proto-tasks posed as {posed}, tonic torque {tonic}, "
           f"{m['projection']} projection" + (", proto-tasks optimised" if m["optimize"] else "")
           + ("" if m["name"] != "best" else " (the paper's method: --method paper)"))
     print(f"wrote {out}")

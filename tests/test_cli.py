@@ -40,6 +40,8 @@ def synthesized(tmp_path_factory: pytest.TempPathFactory) -> Path:
                "--max-synergies", "8", "--out", str(out), *SMALL)
     assert proc.returncode == 0, proc.stderr
     assert "synergies from 30 random signals" in proc.stdout and "held-out reaches" in proc.stdout
+    # the default method's gravity torque is zero on the horizontal planar arm, and the output says so
+    assert "tonic torque gravity (zero on this arm: gravity loads none of its joints)" in proc.stdout
     return out
 
 

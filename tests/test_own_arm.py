@@ -300,6 +300,7 @@ def test_cli_hobby_arm_from_inspect_to_replay(tmp_path: Path) -> None:
     assert syn.returncode == 0, syn.stderr
     assert "locked the gripper joints finger_left_joint" in syn.stderr
     assert "torque scale" in syn.stdout and "exploration: 24 minimum-jerk paths from" in syn.stdout
+    assert "tonic torque gravity," in syn.stdout  # an arm under gravity: no "zero on this arm"
     assert all(ln.startswith("synergy-pin: warning:") for ln in syn.stderr.splitlines() if "warning" in ln)
     sol = cli("solve", "--synergies", str(out), "--target", "0.15", "0.0", "0.2", "--json")
     assert sol.returncode == 0, sol.stderr
