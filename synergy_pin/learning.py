@@ -32,6 +32,10 @@ Two estimators (``kind``):
   cross-validation grid to pick, and its optimiser is deterministic (no
   restarts); the linear part carries the map's trend, so the GP only models
   the curvature the body adds, and predicts zero correction far from the data.
+  The amplitude may go up to 1e4 (in the residuals' scale): on the paper's
+  arm the likelihood's optimum lies near 1e3, and a cap at 1e2 stopped it
+  there, with a worse map (tests/test_future_work.py checks the fit ends
+  inside its bounds).
 
 A :class:`LearnedMap` is tied to the set it was learned for (an identity hash
 of Φ, Θ, q0, T and the body's fingerprint) and saved as ``.npz`` with JSON
@@ -204,7 +208,7 @@ def _gp(kernel: Any, optimize: bool) -> Any:
 def _kernel(K: int) -> Any:
     from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
-    return (ConstantKernel(1.0, (1e-4, 1e2)) * RBF(np.ones(K), (1e-2, 1e3))
+    return (ConstantKernel(1.0, (1e-4, 1e4)) * RBF(np.ones(K), (1e-2, 1e3))
             + WhiteKernel(1e-4, (1e-10, 1e0)))
 
 

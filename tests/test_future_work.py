@@ -66,6 +66,23 @@ def test_linear_map_is_exact_for_a_linear_body(slider: sp.Robot) -> None:
         assert a.err_forward < 1e-5
 
 
+def test_gp_hyperparameters_are_set_by_the_data_not_by_their_bounds(random_set: sp.SynergySet) -> None:
+    """Maximum marginal likelihood must not stop on a bound of the kernel.
+
+    The amplitude once did, at 1e2, on the README's learning curve (the paper's arm, its 7-synergy
+    development set, 500 trials, seed 0): its worst reach then missed by 5.8 mm instead of 4.3.
+    """
+    from synergy_pin.synthesis import develop
+
+    dev = develop(random_set, target_error=1e-3, max_synergies=12, seed=0, mode="posture").synergies
+    lmap = learning.learn_map(dev, 500, seed=0)
+    assert lmap.gp_theta is not None
+    kernel = learning._kernel(lmap.features.shape[0]).clone_with_theta(lmap.gp_theta)
+    amplitude = kernel.k1.k1  # ConstantKernel * RBF + WhiteKernel
+    lo, hi = np.log(amplitude.constant_value_bounds)
+    assert lo + 1e-3 < np.log(amplitude.constant_value) < hi - 1e-3, amplitude
+
+
 def test_learned_path_never_calls_inverse_dynamics(reduced: sp.SynergySet, monkeypatch: pytest.MonkeyPatch) -> None:
     lmap = learning.learn_map(reduced, 3 * reduced.n_synergies, seed=0, kind="gp")
 
