@@ -264,6 +264,17 @@ def test_local_cluster_listens_on_loopback_only() -> None:
         cluster.close()
 
 
+def test_local_cluster_workers_keep_glibc_malloc_defaults() -> None:
+    """Dask's MALLOC_TRIM_THRESHOLD_ slows numpy-heavy cells (fixed mmap threshold); our workers go without it."""
+    from distributed import Client
+
+    from synergy_pin.study.runner import local_cluster
+
+    with local_cluster(1) as cluster, Client(cluster) as client:
+        env = client.run(lambda: (os.environ.get("MALLOC_TRIM_THRESHOLD_"), os.environ.get("SYNERGY_PIN_THREADS")))
+    assert list(env.values()) == [(None, "1")], env
+
+
 def test_killed_study_resumes_with_every_cell_once(tiny_study: tuple[Path, Path], tmp_path: Path) -> None:
     spec, reference = tiny_study
     out = tmp_path / "out"

@@ -67,6 +67,7 @@ def local_cluster(workers: int | None = None, threads: int = 1) -> Any:
     Each worker runs one cell at a time, and the cell's batched dynamics use
     ``threads`` threads (``SYNERGY_PIN_THREADS`` in the workers).
     """
+    import dask
     from distributed import LocalCluster
 
     n = workers if workers is not None else max(1, os.cpu_count() or 1)
@@ -75,11 +76,18 @@ def local_cluster(workers: int | None = None, threads: int = 1) -> Any:
     # The scheduler's HTTP server (dashboard, health checks) on a free loopback port: not 8787, which
     # another cluster on the machine may hold (with None it still binds 8787, warning when taken), and
     # not ":0", which listens on every interface. The scheduler and workers bind to loopback already.
-    return LocalCluster(
-        n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
-        silence_logs=logging.ERROR,
-        env={"SYNERGY_PIN_THREADS": str(threads), "SYNERGY_PIN_BLAS_THREADS": "1"},
-    )
+    # Dask's nanny starts workers with MALLOC_TRIM_THRESHOLD_=65536, so that freed memory goes back to
+    # the OS at once; setting it also turns off glibc's dynamic mmap threshold, and every large numpy
+    # temporary of a cell is then mapped and unmapped afresh: a cell ran 13 % slower in such a worker
+    # than in-process, 2 % without it. Our cells' peak memory is estimated and capped before they run
+    # (synergy_pin.validation), so the local cluster's workers keep glibc's defaults. The nannies read the
+    # setting when they are made, so it also holds when one restarts a worker.
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+        return LocalCluster(
+            n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
+            silence_logs=logging.ERROR,
+            env={"SYNERGY_PIN_THREADS": str(threads), "SYNERGY_PIN_BLAS_THREADS": "1"},
+        )
 
 
 def connect(scheduler: str, timeout: float = 10.0) -> Any:
