@@ -89,8 +89,11 @@ def with_proto_tasks(base: SynergySet, full: SynergySet, pool: Sequence[Task], n
 
 
 def learning_curve(syn: SynergySet, sizes: Sequence[int], *, seed: int = 0, n_held_out: int = 25,
-                   kinds: Sequence[str] = ("linear", "gp")) -> dict[str, Any]:
+                   kinds: Sequence[str] = ("linear", "gp"), practice_seed: int | None = None) -> dict[str, Any]:
     """Held-out open-loop landing error and err_P of learned maps against the number of trials, and of exact D.
+
+    ``seed`` draws the held-out reaches (``seed + 1000``) and, unless ``practice_seed``
+    is given, the practice of :func:`~synergy_pin.learning.learn_map` too.
 
     err_P of a learned mix β̂ is ``sqrt(∫‖D(Θα) − Φβ̂‖² dt)``; computing it uses D,
     for the measurement only (the learned controller itself never calls D).
@@ -114,7 +117,7 @@ def learning_curve(syn: SynergySet, sizes: Sequence[int], *, seed: int = 0, n_he
     }
     for kind in kinds:
         t0 = time.perf_counter()
-        lmap = learn_map(syn, max(sizes), seed=seed, kind=kind)
+        lmap = learn_map(syn, max(sizes), seed=seed if practice_seed is None else practice_seed, kind=kind)
         rows = []
         for n in sizes:
             m = lmap.refit(n) if n < lmap.data.size else lmap

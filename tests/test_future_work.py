@@ -83,6 +83,15 @@ def test_gp_hyperparameters_are_set_by_the_data_not_by_their_bounds(random_set: 
     assert lo + 1e-3 < np.log(amplitude.constant_value) < hi - 1e-3, amplitude
 
 
+def test_learning_curve_varies_the_practice_seed_alone(reduced: sp.SynergySet) -> None:
+    from synergy_pin.future import learning_curve
+
+    base = learning_curve(reduced, (40,), seed=0, n_held_out=4, kinds=("linear",))
+    other = learning_curve(reduced, (40,), seed=0, n_held_out=4, kinds=("linear",), practice_seed=1)
+    assert base["exact_D"] == other["exact_D"]  # the same held-out reaches
+    assert base["linear"]["info"]["seed"] == 0 and other["linear"]["info"]["seed"] == 1
+
+
 def test_learned_path_never_calls_inverse_dynamics(reduced: sp.SynergySet, monkeypatch: pytest.MonkeyPatch) -> None:
     lmap = learning.learn_map(reduced, 3 * reduced.n_synergies, seed=0, kind="gp")
 
