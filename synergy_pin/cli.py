@@ -93,6 +93,9 @@ def _add_robot(p: argparse.ArgumentParser, default: str | None = "planar_arm_2do
     p.add_argument("--end-effector", metavar="FRAME",
                    help="frame to reach with (default: the model card's, else the last frame of the main chain, "
                    "never a gripper finger)")
+    p.add_argument("--ee-offset", nargs=3, type=_float, metavar=("X", "Y", "Z"),
+                   help="the hand point in the end-effector frame [m], for URDFs whose last frame sits at a joint "
+                   "rather than at the tip (default: the model card's end_effector_offset, else the frame's origin)")
     p.add_argument(
         "--lock", nargs="*", metavar="JOINT", default=None,
         help="joints to freeze at their start value (e.g. gripper fingers); default: the model card's list, else "
@@ -104,7 +107,8 @@ def _add_robot(p: argparse.ArgumentParser, default: str | None = "planar_arm_2do
         "model); default: the model card's q0, else the model's own posture. 'synergy-pin inspect' lists the joints",
     )
     p.add_argument("--card", metavar="FILE.json",
-                   help="a model card (keys description, end_effector, q0, lock, workspace_span) to use instead of "
+                   help="a model card (keys description, end_effector, end_effector_offset, q0, lock, workspace_span) "
+                   "to use instead of "
                    "the side-car <urdf>.json or the shipped card")
     p.add_argument("--strict", action="store_true",
                    help="refuse a model whose checks fail (non-positive mass, impossible inertia, ignored friction) "
@@ -162,7 +166,8 @@ def _load_robot(args: argparse.Namespace) -> Any:
     from .robot import Robot
 
     robot = Robot.load(args.robot, end_effector=args.end_effector, locked_joints=args.lock, q0=args.q0,
-                       workspace_span=args.span, card=args.card, strict=args.strict)
+                       workspace_span=args.span, card=args.card, strict=args.strict,
+                       end_effector_offset=args.ee_offset)
     if robot.auto_locked:
         progress.status("locked the gripper joints " + ", ".join(f"{n} ({why})" for n, why in robot.auto_locked)
                         + "; --lock JOINT ... chooses others, --lock alone locks nothing")
@@ -543,7 +548,8 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     with warnings.catch_warnings():  # the report lists every finding; do not print them twice
         warnings.simplefilter("ignore", SynergyPinWarning)
         robot = Robot.load(args.robot, end_effector=args.end_effector, locked_joints=args.lock, q0=args.q0,
-                           workspace_span=args.span, card=args.card, strict=args.strict)
+                           workspace_span=args.span, card=args.card, strict=args.strict,
+                           end_effector_offset=args.ee_offset)
     ins = inspect(robot)
     if args.json:
         print(json.dumps(ins.to_dict(), indent=2))
@@ -570,7 +576,9 @@ def _print_inspection(ins: Any) -> None:
               f"{num(j.friction)}{num(j.q0)}  " + "; ".join(n for n in notes if n))
     grip = ", ".join(f"{n} ({why})" for n, why in ins.gripper) or "none recognised"
     print(f"gripper joints: {grip}")
-    ee = f"end effector: '{ins.end_effector}'" + (
+    point = "" if ins.end_effector_offset is None else (
+        " at (" + ", ".join(f"{v:g}" for v in ins.end_effector_offset) + ") m in its frame")
+    ee = f"end effector: '{ins.end_effector}'{point}" + (
         "" if ins.end_effector == ins.suggested_end_effector else f" (suggested: '{ins.suggested_end_effector}')")
     print(ee + "; frames by joint (* suggested end effector, g gripper part):")
     by_joint: dict[str, list[str]] = {}

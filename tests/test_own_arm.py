@@ -338,3 +338,42 @@ def test_cli_strict_refuses_a_bad_inertia(tmp_path: Path) -> None:
     assert_error(proc, "strict mode: link 'link1'")
     ok = cli("inspect", str(urdf))
     assert ok.returncode == 0 and "triangle inequality" in ok.stdout and "warning" not in ok.stderr
+
+
+# ---------------------------------------------------------------- hand point offset
+def test_hand_point_offset_reaches_for_a_point_the_urdf_has_no_frame_for(tmp_path: Path) -> None:
+    """A URDF whose last frame sits at a joint: the offset adds the tip (here it must equal the flange)."""
+    path = uf.serial_arm(tmp_path)
+    flange = load_quietly(path, end_effector="flange", q0=BENT)
+    tip = load_quietly(path, end_effector="link4", end_effector_offset=[0.0, 0.0, 0.1], q0=BENT)
+    joint = load_quietly(path, end_effector="link4", q0=BENT)
+    assert tip.end_effector == "link4" and tip.end_effector_offset == (0.0, 0.0, 0.1)
+    q = tip.q0 + np.random.default_rng(0).uniform(-0.4, 0.4, (6, tip.nv))
+    assert np.allclose(ee_positions(tip, q), ee_positions(flange, q), atol=1e-12)
+    assert not np.allclose(ee_positions(joint, q), ee_positions(flange, q), atol=1e-3)
+    assert tip.describe()["end_effector_offset"] == [0.0, 0.0, 0.1]
+    # a saved set reloads the same hand point
+    syn = sp.SynergySet.explore(tip, signals.lowpass_random(tip, 4, n_steps=50, seed=0))
+    sp.save(syn, tmp_path / "tip.npz")
+    back = sp.load(tmp_path / "tip.npz")
+    assert back.robot.end_effector_offset == (0.0, 0.0, 0.1)
+    assert np.allclose(ee_positions(back.robot, q), ee_positions(flange, q), atol=1e-12)
+    # from the model card, and reported by inspect (not suggested as a frame of the URDF)
+    carded = uf.serial_arm(tmp_path, "carded", card={"end_effector": "link4", "end_effector_offset": [0, 0, 0.1],
+                                                     "q0": BENT})
+    ins = cli("inspect", str(carded))
+    assert ins.returncode == 0, ins.stderr
+    assert "end effector: 'link4' at (0, 0, 0.1) m in its frame" in ins.stdout and "link4_hand_point" not in ins.stdout
+    data = json.loads(cli("inspect", str(carded), "--json").stdout)
+    assert data["end_effector_offset"] == [0.0, 0.0, 0.1]
+    bad = cli("inspect", str(path), "--ee-offset", "0", "0.1")
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "--ee-offset: expected 3 arguments" in bad.stderr
+
+
+def test_double_pendulum_cards_reach_with_the_tip() -> None:
+    """example-robot-data's double pendulum has no tip frame; its card adds the hand point 0.2 m along link2."""
+    pytest.importorskip("example_robot_data")
+    for name in ("double_pendulum", "double_pendulum_continuous"):
+        robot = load_quietly(name)
+        assert robot.end_effector_offset == (0.0, 0.0, 0.2)
+        assert not robot.start_check().singular

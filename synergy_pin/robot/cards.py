@@ -4,6 +4,9 @@ A card is a JSON object with these keys, all optional:
 
 - ``description``: free text;
 - ``end_effector``: the frame to reach with;
+- ``end_effector_offset``: ``[x, y, z]`` [m], the hand point in that frame's
+  coordinates, for URDFs whose last frame sits at a joint rather than at the
+  tip (the reached point is then an operational frame added at that offset);
 - ``q0``: the start posture, one number per joint coordinate of the model
   *after* locking [rad | m] (continuous joints as unwrapped angles);
 - ``lock``: joints frozen at their start value (e.g. gripper fingers);
@@ -45,7 +48,7 @@ from ..fileio import check_input_file
 
 __all__ = ["ModelCard", "read_card", "load_card", "CARD_KEYS"]
 
-CARD_KEYS = ("description", "end_effector", "q0", "lock", "workspace_span")
+CARD_KEYS = ("description", "end_effector", "end_effector_offset", "q0", "lock", "workspace_span")
 #: The largest card read [bytes]; a real one is a few hundred bytes.
 MAX_CARD_BYTES = 2**20
 
@@ -60,6 +63,7 @@ class ModelCard:
     lock: tuple[str, ...] | None = None
     workspace_span: float | None = None
     path: str | None = None
+    end_effector_offset: tuple[float, float, float] | None = None
 
     @classmethod
     def from_mapping(cls, data: Any, where: str) -> "ModelCard":
@@ -90,7 +94,15 @@ class ModelCard:
         span = data.get("workspace_span")
         if span is not None and (not _is_number(span) or not math.isfinite(span) or span <= 0):
             raise RobotLoadError(f"model card {where}: 'workspace_span' must be a number > 0 [rad | m], got {_short(span)}")
-        return cls(desc, ee, q0, lock, None if span is None else float(span), None)
+        off = data.get("end_effector_offset")
+        if off is not None:
+            if not (isinstance(off, list) and len(off) == 3 and all(_is_number(v) and math.isfinite(v) for v in off)):
+                raise RobotLoadError(
+                    f"model card {where}: 'end_effector_offset' must be three finite numbers [m] (x, y, z in the "
+                    f"end-effector frame), got {_short(off)}"
+                )
+            off = (float(off[0]), float(off[1]), float(off[2]))
+        return cls(desc, ee, q0, lock, None if span is None else float(span), None, off)
 
 
 def read_card(path: Path) -> ModelCard | None:
@@ -103,7 +115,8 @@ def read_card(path: Path) -> ModelCard | None:
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
         raise RobotLoadError(f"model card {path} is not valid JSON: {exc}") from None
     card = ModelCard.from_mapping(data, str(path))
-    return ModelCard(card.description, card.end_effector, card.q0, card.lock, card.workspace_span, str(path))
+    return ModelCard(card.description, card.end_effector, card.q0, card.lock, card.workspace_span, str(path),
+                     card.end_effector_offset)
 
 
 def load_card(card: "str | os.PathLike[str] | ModelCard") -> ModelCard:

@@ -111,6 +111,7 @@ class Robot:
     gripper: tuple[tuple[str, str], ...] = ()
     issues: tuple[ModelIssue, ...] = ()
     q0_origin: str = "model"
+    end_effector_offset: tuple[float, float, float] | None = None
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -125,6 +126,7 @@ class Robot:
         workspace_span: float | None = None,
         card: str | os.PathLike[str] | ModelCard | None = None,
         strict: bool = False,
+        end_effector_offset: ArrayLike | None = None,
     ) -> "Robot":
         """Load a fixed-base arm, check it, and say what was decided for it.
 
@@ -160,6 +162,11 @@ class Robot:
         card:
             a model card (a JSON file's path or a :class:`ModelCard`) to use
             instead of the side-car ``<urdf>.json`` or the shipped card.
+        end_effector_offset:
+            ``(x, y, z)`` [m]: the hand point in the end-effector frame, for a URDF
+            whose last frame sits at a joint rather than at the tip; an operational
+            frame is added there and reached instead. Default: the card's value, else
+            the frame's origin.
         strict:
             raise :class:`~synergy_pin.exceptions.ModelCheckError` when a model
             check fails (non-positive mass, impossible inertia, ignored friction)
@@ -196,6 +203,9 @@ class Robot:
             gripper=list(grip), gripper_links=gripper_links(facts, grip),
         )
         frame_id = loading.frame_index(model, ee)
+        offset = _offset(end_effector_offset if end_effector_offset is not None else the_card.end_effector_offset)
+        if offset is not None:
+            frame_id = loading.add_hand_point(model, frame_id, offset)
         lower, upper, effort = loading.joint_limits(model, chart)
         threads = default_threads() if n_threads is None else count("n_threads", n_threads, 1)
         start = posture.kept(lock)
@@ -225,6 +235,7 @@ class Robot:
             gripper=tuple(grip.items()),
             issues=tuple(issues),
             q0_origin=posture.origin_of(lock),
+            end_effector_offset=offset,
         ).with_q0(start)
         bad_m = mass_matrix_issue(model, robot.to_pinocchio(robot.q0), robot.joint_names, src.name)
         if bad_m is not None:
@@ -361,11 +372,20 @@ class Robot:
             "name": self.name,
             "nv": self.nv,
             "end_effector": self.end_effector,
+            "end_effector_offset": None if self.end_effector_offset is None else list(self.end_effector_offset),
             "locked_joints": list(self.locked_joints),
             "fingerprint": self.fingerprint,
             "joint_names": self.joint_names,
             "workspace_span": self.workspace_span,
         }
+
+
+def _offset(value: ArrayLike | None) -> tuple[float, float, float] | None:
+    """A hand-point offset (3,) [m] as a tuple; ``None`` or all zeros: none."""
+    if value is None:
+        return None
+    arr = as_float_array("end_effector_offset", value, (3,), hint="x y z [m] in the end-effector frame")
+    return None if not np.any(arr) else (float(arr[0]), float(arr[1]), float(arr[2]))
 
 
 def _span(value: Any) -> float | None:

@@ -134,6 +134,7 @@ class Inspection:
     hand_max: tuple[float, float, float]
     damping: DampingReport
     findings: tuple[str, ...]
+    end_effector_offset: tuple[float, float, float] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-friendly form (``inf`` bounds become ``None``)."""
@@ -203,12 +204,15 @@ def inspect(robot: Robot, *, n_samples: int = 512) -> Inspection:
         ))
 
     glinks = gripper_links(facts, grip)
-    suggested = loading.choose_end_effector(model, None, robot.source, gripper=list(grip), gripper_links=glinks)
+    # The hand point added for end_effector_offset is ours, not the URDF's: neither suggested nor listed.
+    added = {str(model.frames[robot.ee_frame_id].name)} if robot.end_effector_offset is not None else set()
+    suggested = loading.choose_end_effector(model, None, robot.source, gripper=list(grip),
+                                            gripper_links=glinks | added)
     frames = []
     import pinocchio as pin
 
     for fr in model.frames:
-        if fr.type not in (pin.FrameType.BODY, pin.FrameType.OP_FRAME) or fr.parentJoint == 0:
+        if fr.type not in (pin.FrameType.BODY, pin.FrameType.OP_FRAME) or fr.parentJoint == 0 or fr.name in added:
             continue
         frames.append(FrameRow(str(fr.name), str(model.names[fr.parentJoint]), fr.name == suggested,
                                fr.name in glinks or bool(GRIPPER_LINK_NAME.search(fr.name))))
@@ -243,6 +247,7 @@ def inspect(robot: Robot, *, n_samples: int = 512) -> Inspection:
     return Inspection(
         source=robot.source, urdf_path=robot.urdf_path, name=robot.name, nv=robot.nv,
         end_effector=robot.end_effector, suggested_end_effector=suggested, task_axes=robot.task_axes,
+        end_effector_offset=robot.end_effector_offset,
         joints=tuple(rows), frames=tuple(frames), links=tuple(links), gripper=tuple(grip.items()),
         total_mass=total_mass, q0=tuple(float(v) for v in robot.q0), q0_origin=robot.q0_origin,
         card=robot.card.path if robot.card is not None else None, start=start,

@@ -39,6 +39,7 @@ __all__ = [
     "coordinate_joints",
     "check_joint_types",
     "check_movable",
+    "add_hand_point",
     "choose_end_effector",
     "frame_index",
     "joint_limits",
@@ -418,6 +419,18 @@ def frame_index(model: pin.Model, name: str) -> int:
         raise RobotLoadError(f"frame '{name}' is not in the model")
     rank = {pin.FrameType.BODY: 0, pin.FrameType.OP_FRAME: 1, pin.FrameType.FIXED_JOINT: 2}
     return min(matches, key=lambda i: rank.get(model.frames[i].type, 3))
+
+
+def add_hand_point(model: pin.Model, frame_id: int, offset: tuple[float, float, float]) -> int:
+    """Add an operational frame at ``offset`` (3,) [m] in frame ``frame_id``'s coordinates; its index.
+
+    The frame is named ``<frame>_hand_point`` and rides on the same joint, so the
+    kinematics and Jacobians of :mod:`synergy_pin.kinematics` reach for that point.
+    """
+    parent = model.frames[frame_id]
+    placement = parent.placement * pin.SE3(np.eye(3), np.asarray(offset, dtype=float))
+    frame = pin.Frame(f"{parent.name}_hand_point", parent.parentJoint, frame_id, placement, pin.FrameType.OP_FRAME)
+    return int(model.addFrame(frame, False))
 
 
 def choose_end_effector(
