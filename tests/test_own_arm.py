@@ -366,6 +366,9 @@ def test_hand_point_offset_reaches_for_a_point_the_urdf_has_no_frame_for(tmp_pat
     assert "end effector: 'link4' at (0, 0, 0.1) m in its frame" in ins.stdout and "link4_hand_point" not in ins.stdout
     data = json.loads(cli("inspect", str(carded), "--json").stdout)
     assert data["end_effector_offset"] == [0.0, 0.0, 0.1]
+    # the card's offset belongs to the card's frame: another frame on the command line goes without it
+    assert load_quietly(carded, end_effector="flange").end_effector_offset is None
+    assert load_quietly(carded, end_effector="link3", end_effector_offset=[0, 0, 0.25]).end_effector_offset == (0, 0, 0.25)
     bad = cli("inspect", str(path), "--ee-offset", "0", "0.1")
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "--ee-offset: expected 3 arguments" in bad.stderr
 

@@ -165,8 +165,8 @@ class Robot:
         end_effector_offset:
             ``(x, y, z)`` [m]: the hand point in the end-effector frame, for a URDF
             whose last frame sits at a joint rather than at the tip; an operational
-            frame is added there and reached instead. Default: the card's value, else
-            the frame's origin.
+            frame is added there and reached instead. Default: the card's value (when
+            the frame is the card's), else the frame's origin.
         strict:
             raise :class:`~synergy_pin.exceptions.ModelCheckError` when a model
             check fails (non-positive mass, impossible inertia, ignored friction)
@@ -203,7 +203,9 @@ class Robot:
             gripper=list(grip), gripper_links=gripper_links(facts, grip),
         )
         frame_id = loading.frame_index(model, ee)
-        offset = _offset(end_effector_offset if end_effector_offset is not None else the_card.end_effector_offset)
+        # The card's offset is a point in the card's end-effector frame: it goes with that frame only.
+        card_offset = the_card.end_effector_offset if end_effector in (None, the_card.end_effector) else None
+        offset = _offset(end_effector_offset if end_effector_offset is not None else card_offset)
         if offset is not None:
             frame_id = loading.add_hand_point(model, frame_id, offset)
         lower, upper, effort = loading.joint_limits(model, chart)
