@@ -64,6 +64,16 @@ def listening_ports() -> set[int]:
     return {port for _, port in _listening()}
 
 
+def port_closed(port: int, within: float = 5.0) -> bool:
+    """Whether nothing listens on ``port`` now or within ``within`` seconds (sockets close after their process)."""
+    deadline = time.monotonic() + within
+    while port in listening_ports():
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(0.05)
+    return True
+
+
 def listening_sockets(pid: int) -> list[tuple[str, int]]:
     """(address, port) of the TCP sockets process ``pid`` listens on."""
     inodes = set()

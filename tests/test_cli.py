@@ -224,7 +224,7 @@ def test_replay_sigterm_stops_the_server(synthesized: Path) -> None:
     assert cli.returncode == 128 + signal.SIGTERM, err  # exited through its handler, not killed by the signal
     assert "Traceback" not in err
     assert helpers.gone(server), "the meshcat server outlived 'synergy-pin replay'"
-    assert port not in helpers.listening_ports()
+    assert helpers.port_closed(port), f"port {port} still listens"
 
 
 @needs_proc
@@ -233,4 +233,4 @@ def test_replay_killed_outright_leaves_no_server(synthesized: Path) -> None:
     cli.kill()  # SIGKILL: no handler, no finally, no atexit
     cli.communicate(timeout=60)
     assert helpers.gone(server, within=5.0), "the orphaned meshcat server did not exit"
-    assert port not in helpers.listening_ports()
+    assert helpers.port_closed(port), f"port {port} still listens"

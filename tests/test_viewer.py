@@ -387,7 +387,7 @@ def test_live_mode_serves_on_loopback_only(planar, solutions, capsys):
     assert stopped == 1
     assert viewer.close(url) == 0
     assert helpers.gone(pid), "close() left the server process running"
-    assert port not in helpers.listening_ports()
+    assert helpers.port_closed(port), f"port {port} still listens"
 
 
 @needs_proc
