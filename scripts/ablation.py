@@ -39,8 +39,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import re
 import sys
 import time
 import warnings
@@ -52,6 +50,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
+from readme_section import replace_section  # noqa: E402  (scripts/readme_section.py)
 
 import synergy_pin as sp  # noqa: E402
 from synergy_pin.solver import SolveOptions  # noqa: E402
@@ -169,16 +168,6 @@ def markdown(rows: list[dict[str, Any]], columns: list[str], args: argparse.Name
     return "\n".join(lines) + "\n" + note
 
 
-def replace_in_readme(path: Path, table: str) -> None:
-    text = path.read_text()
-    pattern = re.compile(re.escape(START) + r".*?" + re.escape(END), re.S)
-    if not pattern.search(text):
-        raise SystemExit(f"{path}: markers {START} ... {END} not found; add them where the table goes")
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(pattern.sub(lambda _: f"{START}\n{table}\n{END}", text, count=1))
-    os.replace(tmp, path)
-
-
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--arms", nargs="+", default=ARMS)
@@ -213,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
         table = markdown(rows, [c for c in COLUMNS if any(r["column"] == c for r in rows)], args)
         print(table)
         if args.readme:
-            replace_in_readme(args.readme, table)
+            replace_section(args.readme, START, END, table)
         return 0
     rows = []
     t_all = time.perf_counter()
@@ -232,7 +221,7 @@ def main(argv: list[str] | None = None) -> int:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"rows": rows, "args": {k: str(v) for k, v in vars(args).items()}}, indent=2))
     if args.readme:
-        replace_in_readme(args.readme, table)
+        replace_section(args.readme, START, END, table)
     return 0
 
 

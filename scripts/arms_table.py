@@ -25,8 +25,6 @@ Examples::
 from __future__ import annotations
 
 import argparse
-import os
-import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -34,6 +32,8 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:  # run from a source checkout without installing
     sys.path.insert(0, str(ROOT))
+
+from readme_section import replace_section  # noqa: E402  (scripts/readme_section.py)
 
 from synergy_pin.evaluation import LAND_M, SPEED_M_S  # noqa: E402
 from synergy_pin.study import load_study, run_study  # noqa: E402
@@ -88,23 +88,13 @@ def markdown(records: list[dict[str, Any]]) -> str:
         f"{' / '.join(f'`{m}`' for m in methods)} (`best` is the default: hand-space proto-tasks on the redundant "
         "arms, the gravity torque g(q(t)) outside the synergies); (before): the paper's method before the joint "
         "and torque limits, with posture proto-tasks and all torque from the synergies. Reaches: 25 held-out hand "
-        "targets 8-20 cm from the start hand position (`tasks.reach_targets`, seed 1000), solved with the joint and torque limits. A refined reach fails unless "
+        "targets 8-20 cm from the start hand position (`tasks.reach_targets`, seed 1000), solved with the joint "
+        "and torque limits. A refined reach fails unless "
         f"its hand ends within {LAND_M:g} m of the target at most {SPEED_M_S:g} m/s, its simulated path stays inside "
         "the joint limits and its torques within the effort limits. err_P in N·m·s^½. Wall time: one cell on one "
         "Dask worker (one thread)."
     )
     return "\n".join(lines) + "\n" + note
-
-
-def replace_in_readme(path: Path, table: str) -> None:
-    text = path.read_text()
-    pattern = re.compile(re.escape(START) + r".*?" + re.escape(END), re.S)
-    if not pattern.search(text):
-        raise SystemExit(f"{path}: markers {START} ... {END} not found; add them where the table goes")
-    new = pattern.sub(lambda _: f"{START}\n{table}\n{END}", text, count=1)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(new)
-    os.replace(tmp, path)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -122,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     table = markdown(run.records)
     print(table)
     if args.readme:
-        replace_in_readme(args.readme, table)
+        replace_section(args.readme, START, END, table)
         print(f"updated the table in {args.readme}", file=sys.stderr)
     return 0
 
