@@ -75,6 +75,8 @@ SUBSET_COLUMN, SUBSET_METHOD = "+ weighted, optimised", ("auto", True, "none", "
 TARGET_ERROR = 1e-3
 LANDING = 2e-3
 START, END = "<!-- ablation:start -->", "<!-- ablation:end -->"
+#: The run settings the table's note states (saved in each run's --json under "args").
+RUN_SETTINGS = ("signals", "n_explore", "max_synergies", "grid", "seed")
 
 
 def log(msg: str) -> None:
@@ -193,10 +195,19 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.from_json:
         cells: dict[tuple[str, str], dict[str, Any]] = {}
+        settings: dict[str, set[str]] = {k: set() for k in RUN_SETTINGS}
         for path in args.from_json:
-            for r in json.loads(path.read_text())["rows"]:
+            saved = json.loads(path.read_text())
+            for k in RUN_SETTINGS:
+                settings[k].add(str(saved.get("args", {}).get(k, getattr(args, k))))
+            for r in saved["rows"]:
                 r["column"] = RENAMED.get(r["column"], r["column"])
                 cells[(r["arm"], r["column"])] = r
+        # The table's note states the runs' settings, not this command line's defaults.
+        mixed = [k for k, v in settings.items() if len(v) > 1]
+        if mixed:
+            raise SystemExit(f"the --from-json runs differ in {', '.join(mixed)}; render them separately")
+        args = argparse.Namespace(**{**vars(args), **{k: type(getattr(args, k))(v.pop()) for k, v in settings.items()}})
         arms = list(dict.fromkeys(r["arm"] for r in cells.values()))
         rows = sorted(cells.values(), key=lambda r: (arms.index(r["arm"]), list(COLUMNS).index(r["column"])))
         table = markdown(rows, [c for c in COLUMNS if any(r["column"] == c for r in rows)], args)
