@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from .compiled import hand_runner
 from .exceptions import InvalidInputError, UnreachableTargetError
 from .robot import Robot
 from .validation import as_float_array, count
@@ -202,6 +203,7 @@ def inverse_kinematics(
     start = robot.q0 if q_init is None else robot.check_configuration("q_init", q_init)
     lo, hi = robot.lower, robot.upper
     m, d, f = robot.model, scratch_data(robot.model), robot.ee_frame_id
+    hand = hand_runner(robot)
     p_axes = p_target[axes]
     damped = damping**2 * np.eye(len(axes))
 
@@ -209,10 +211,13 @@ def inverse_kinematics(
         q = q.copy()
         err = best = np.inf
         for _ in range(max_iter):
-            q_pin = robot.to_pinocchio(q)
-            J = frame_jacobian(m, d, q_pin, f)[axes, :]
-            pin.updateFramePlacement(m, d, f)
-            e = p_axes - d.oMf[f].translation[axes]
+            if hand is not None:  # the compiled hand kinematics (equal to round-off)
+                P, J3, _ = hand.batch(q[None])
+                J, e = J3[0, axes], p_axes - P[0, axes]
+            else:
+                J = frame_jacobian(m, d, robot.to_pinocchio(q), f)[axes, :]
+                pin.updateFramePlacement(m, d, f)
+                e = p_axes - d.oMf[f].translation[axes]
             err = math.sqrt(float(e.dot(e)))  # np.linalg.norm's own arithmetic for a vector
             best = min(best, err)
             if err < tol:
@@ -303,8 +308,10 @@ def straight_line_paths(
     acceleration level in ``s``: ``q'' = J⁺ (p'' - J̇ q') `` (plus a stabilising
     feedback on the task error, and damping of self-motion for redundant arms),
     integrated with RK4 on ``n_knots`` steps for all K paths in lockstep. The
-    Jacobian and ``J̇ q'`` are Pinocchio's analytic ones, so ``q'`` and ``q''``
-    are exact derivatives of the integrated path, not finite differences.
+    Jacobian and ``J̇ q'`` are analytic (Pinocchio's, or the compiled hand
+    kinematics of :mod:`synergy_pin.compiled.hand` where the engine is compiled:
+    all K paths in one C call, equal to round-off), so ``q'`` and ``q''`` are
+    exact derivatives of the integrated path, not finite differences.
 
     ``q_start``: (nv,) [rad | m]; ``p_targets``: (K, 3) [m].
     A path is flagged not ``ok``, with its reason in ``reasons``, if its state
@@ -330,6 +337,7 @@ def straight_line_paths(
     failed = np.zeros(K, dtype=bool)  # non-finite state
     stuck = np.zeros(K, dtype=bool)  # J Jᵀ not invertible
 
+    hand = hand_runner(robot)  # None: Pinocchio's kinematics, one path at a time
     Jb = np.empty((K, m_dim, nv))
     jdot = np.empty((K, m_dim))
     pb = np.empty((K, m_dim))
@@ -344,12 +352,16 @@ def straight_line_paths(
             dead = failed | stuck
             q_b = np.where(dead[:, None], q_start, q_b)
             dq_b = np.where(dead[:, None], 0.0, dq_b)
-        Q = robot.to_pinocchio(q_b)
-        for k in range(K):
-            pin.forwardKinematics(m, d, Q[k], dq_b[k], zeros)
-            jdot[k] = pin.getFrameClassicalAcceleration(m, d, f, _LWA).linear[axes]
-            pb[k] = pin.updateFramePlacement(m, d, f).translation[axes]
-            Jb[k] = frame_jacobian(m, d, Q[k], f)[axes, :]
+        if hand is not None:  # the compiled kinematics, all paths in one call
+            P3, J3, jd3 = hand.batch(q_b, dq_b)
+            pb[:], Jb[:], jdot[:] = P3[:, axes], J3[:, axes], jd3[:, axes]  # type: ignore[index]
+        else:
+            Q = robot.to_pinocchio(q_b)
+            for k in range(K):
+                pin.forwardKinematics(m, d, Q[k], dq_b[k], zeros)
+                jdot[k] = pin.getFrameClassicalAcceleration(m, d, f, _LWA).linear[axes]
+                pb[k] = pin.updateFramePlacement(m, d, f).translation[axes]
+                Jb[k] = frame_jacobian(m, d, Q[k], f)[axes, :]
         JJt = Jb @ Jb.transpose(0, 2, 1)
         # A J Jᵀ that cannot be inverted stops its path (the solve below would raise for the whole batch).
         ev = np.linalg.eigvalsh(JJt)

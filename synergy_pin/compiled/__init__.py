@@ -53,9 +53,10 @@ from ..robot.description import ENGINES
 if TYPE_CHECKING:
     from ..robot import Robot
     from .codegen import Library
+    from .hand import HandLibrary
 
-__all__ = ["ENGINES", "ENV_VAR", "requested_engine", "rk4_runner", "pinned", "pinocchio_engine", "engine_status",
-           "casadi_installed"]
+__all__ = ["ENGINES", "ENV_VAR", "requested_engine", "rk4_runner", "hand_runner", "pinned", "pinocchio_engine",
+           "engine_status", "casadi_installed"]
 
 ENV_VAR = "SYNERGY_PIN_ENGINE"
 
@@ -237,3 +238,53 @@ def engine_status(robot: "Robot", engine: str | None = None) -> dict[str, Any]:
     return {"requested": name, "used": "compiled" if st.lib else "pinocchio", "reason": st.reason,
             "library": str(st.lib.path) if st.lib else None,
             "compile_seconds": st.lib.compile_seconds if st.lib else None}
+
+
+# ---------------------------------------------------------------------- the hand's kinematics
+_HAND_STATES: "weakref.WeakKeyDictionary[Robot, tuple[HandLibrary | None, str]]" = weakref.WeakKeyDictionary()
+_HAND_LIBS: dict[str, "HandLibrary"] = {}  # by cache key
+
+
+def _build_hand(robot: "Robot") -> "tuple[HandLibrary | None, str]":
+    from . import codegen
+    from .hand import build_hand, hand_key, hand_spec, self_check
+    from .model import UnsupportedModel, joint_specs
+
+    try:
+        specs = joint_specs(robot.model)
+        hand = hand_spec(robot.model, robot.ee_frame_id)
+        opts = codegen.BuildOptions.from_env()
+        key = hand_key(specs, hand, opts)
+        lib = _HAND_LIBS.get(key)
+        if lib is None:
+            lib = build_hand(specs, hand, opts, name=robot.source)
+            why = self_check(robot, lib)
+            if why:
+                return None, why
+            _HAND_LIBS[key] = lib
+    except UnsupportedModel as exc:
+        return None, f"the compiled route does not support it: {exc}"
+    except codegen.CompileError as exc:
+        return None, str(exc)
+    except Exception as exc:  # CasADi or the loader failing in a way not foreseen: keep Pinocchio's kinematics
+        return None, f"{type(exc).__name__}: {exc}"
+    return lib, ""
+
+
+def hand_runner(robot: "Robot", engine: str | None = None) -> "HandLibrary | None":
+    """The compiled hand kinematics of ``robot`` (:class:`.hand.HandLibrary`), or ``None``: use Pinocchio's.
+
+    Chosen as the RK4 engine is (:func:`requested_engine`): ``"pinocchio"`` (and
+    so :func:`pinned`, the paper's reproduction) keeps Pinocchio's kinematics,
+    bit for bit; ``"auto"`` takes the compiled one where CasADi is installed and
+    the arm is supported. Where it cannot be had, the RK4 engine's own notice
+    (:func:`rk4_runner`) has told the user already, so this one stays silent.
+    """
+    name = requested_engine(engine, robot)
+    if name == "pinocchio" or not casadi_installed():
+        return None
+    with _LOCK:
+        st = _HAND_STATES.get(robot)
+        if st is None:
+            st = _HAND_STATES[robot] = _build_hand(robot)
+    return st[0]

@@ -33,6 +33,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from ..compiled import hand_runner
 from ..kinematics import frame_jacobian, scratch_data
 from ..robot import Robot
 
@@ -91,7 +92,15 @@ def min_metric_solution(A: NDArray[np.float64], b: NDArray[np.float64], Winv_hal
 
 # ------------------------------------------------------------------ batched
 def _hands(robot: Robot, data: pin.Data, q: NDArray[np.float64], axes: list[int]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Hand positions (M, m) and task Jacobians (M, m, nv) at postures (M, nv)."""
+    """Hand positions (M, m) and task Jacobians (M, m, nv) at postures (M, nv).
+
+    The compiled hand kinematics (:func:`~synergy_pin.compiled.hand_runner`) does all M in one call where the
+    engine is compiled; else Pinocchio, one posture at a time.
+    """
+    lib = hand_runner(robot)
+    if lib is not None:
+        P3, J3, _ = lib.batch(q)
+        return P3[:, axes], J3[:, axes]
     M = q.shape[0]
     P = np.empty((M, len(axes)))
     J = np.empty((M, len(axes), robot.nv))
