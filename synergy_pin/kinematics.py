@@ -27,6 +27,7 @@ from .validation import seed as check_seed
 
 __all__ = [
     "nearest_turn",
+    "inverse_kinematics_closest",
     "ee_positions",
     "ee_velocities",
     "ee_jacobians",
@@ -246,6 +247,50 @@ def inverse_kinematics(
             "pick a target inside the workspace"
         )
     return nearest_turn(robot, best[0], start)
+
+
+def inverse_kinematics_closest(
+    robot: Robot,
+    targets: ArrayLike,
+    *,
+    q_init: ArrayLike | None = None,
+    tol: float = 1e-10,
+    max_iter: int = 300,
+    damping: float = 1e-3,
+) -> NDArray[np.float64]:
+    """:func:`inverse_kinematics` with ``closest=True`` for M hand targets (M, 3) [m] at once: (M, nv).
+
+    The same damped least squares from ``q_init``, every target's iteration in
+    lockstep (one compiled kinematics call and one stacked 3x3 solve per
+    iteration for all of them), each target stopping where the one-target
+    solve stops; equal to it to round-off. Without the compiled kinematics
+    (:func:`~synergy_pin.compiled.hand_runner`), it is the one-target solve in
+    a loop, bit for bit.
+    """
+    arr = np.atleast_2d(np.asarray(targets, dtype=float))
+    hand = hand_runner(robot)
+    if hand is None or arr.shape[0] < 2:
+        return np.array([inverse_kinematics(robot, p, q_init=q_init, tol=tol, max_iter=max_iter, damping=damping,
+                                            closest=True) for p in arr]).reshape(arr.shape[0], robot.nv)
+    p_axes = np.array([task_target(robot, p) for p in arr])[:, list(robot.task_axes)]
+    start = robot.q0 if q_init is None else robot.check_configuration("q_init", q_init)
+    axes = list(robot.task_axes)
+    lo, hi = robot.lower, robot.upper
+    damped = damping**2 * np.eye(len(axes))
+    q = np.repeat(start[None], arr.shape[0], axis=0)
+    live = np.arange(arr.shape[0])
+    for _ in range(max_iter):
+        P, J3, _ = hand.batch(q[live])
+        J, e = J3[:, axes], p_axes[live] - P[:, axes]
+        err = np.sqrt(np.einsum("mi,mi->m", e, e))
+        going = err >= tol
+        if not going.any():
+            break
+        live, J, e = live[going], J[going], e[going]
+        JJt = J @ J.transpose(0, 2, 1) + damped
+        step = np.einsum("mji,mj->mi", J, np.linalg.solve(JJt, e[:, :, None])[:, :, 0])
+        q[live] = np.minimum(np.maximum(q[live] + step, lo), hi)
+    return nearest_turn(robot, q, start)
 
 
 def nearest_turn(robot: Robot, q: NDArray[np.float64], start: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -200,3 +200,39 @@ def test_unsupported_arm_falls_back_to_pinocchio(monkeypatch: pytest.MonkeyPatch
     with compiled.pinned("pinocchio"):
         b = kinematics.straight_line_paths(robot, robot.q0, targets, n_knots=20)
     assert np.array_equal(a.q, b.q) and np.array_equal(a.ddq, b.ddq)
+
+
+def test_batched_inverse_kinematics_matches_one_at_a_time() -> None:
+    """inverse_kinematics_closest: M targets in lockstep, each the one-target solve's posture to round-off,
+    including targets out of reach (the closest posture) and a planar arm's task axes."""
+    for name in ("ur5", "planar_arm_3dof"):
+        robot = _load(name)
+        targets, _ = sp.tasks.reach_targets(robot, 8, seed=2)
+        far = kinematics.ee_positions(robot, robot.q0) + 5.0 * np.eye(3)[0]  # out of reach: stops at max_iter
+        pts = np.vstack([targets, far[None]])
+        many = kinematics.inverse_kinematics_closest(robot, pts, q_init=robot.q0, max_iter=60)
+        one = np.array([kinematics.inverse_kinematics(robot, p, q_init=robot.q0, closest=True, max_iter=60) for p in pts])
+        np.testing.assert_allclose(many, one, rtol=0, atol=1e-9)
+
+
+def test_hand_reach_goals_batched_as_the_loop() -> None:
+    """A set's goals for many hand reaches come from one batched inverse kinematics: the same goals as
+    task by task, and the same first error for a bad target."""
+    robot = _load("ur5")
+    full = sp.SynergySet.explore(robot, sp.signals.minimum_jerk(robot, 12, n_steps=60, seed=0))
+    targets, _ = sp.tasks.reach_targets(robot, 5, seed=4)
+    tasks = [sp.HandReach(p, mode="hand") for p in targets] + [sp.HandReach(targets[0], mode="posture")]
+    at = sp.tasks.Setting(robot, full.q0, full.theta.t, "auto")
+    batched = sp.HandReach.goals(tasks, at)
+    loop = [t.goal(at) for t in tasks]
+    for a, b in zip(batched, loop):
+        assert a.hand_space == b.hand_space and a.task is b.task
+        np.testing.assert_allclose(a.q_target, b.q_target, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(a.ee_target, b.ee_target, rtol=0, atol=1e-12)
+        assert [type(c) for c in a.conditions] == [type(c) for c in b.conditions]
+    bad = tasks[:2] + [sp.HandReach([0.1, 0.2], mode="hand")] + tasks[2:]
+    with pytest.raises(sp.InvalidInputError) as looped:
+        [t.goal(at) for t in bad]
+    with pytest.raises(sp.InvalidInputError) as together:
+        sp.HandReach.goals(bad, at)
+    assert str(together.value) == str(looped.value)

@@ -154,6 +154,9 @@ class ReachSolver:
         (the way its proto-tasks were posed in development), when known.
         """
         at = self.setting
+        kind = type(tasks[0]) if tasks else None
+        if len(tasks) > 1 and all(type(t) is kind for t in tasks):  # one kind: it may batch their work
+            return kind.goals(tasks, at)  # type: ignore[union-attr]
         return [t.goal(at) for t in tasks]
 
     # ------------------------------------------------------------------- steps

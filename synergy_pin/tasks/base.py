@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import inspect
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -152,6 +153,15 @@ class Task(ABC):
         cannot be met within the joint limits, and
         :class:`~synergy_pin.exceptions.InvalidInputError` for bad arguments.
         """
+
+    @classmethod
+    def goals(cls, tasks: Sequence["Task"], at: Setting) -> list[Goal]:
+        """The goals of several tasks of this class in ``at``, in order: ``[t.goal(at) for t in tasks]``.
+
+        A class may do their work together (:class:`~synergy_pin.tasks.HandReach` batches its inverse
+        kinematics); the goals, and the first error raised, must be those of the loop.
+        """
+        return [t.goal(at) for t in tasks]
 
     def resolve(
         self, robot: Robot | Setting, q0: NDArray[np.float64] | None = None, *,

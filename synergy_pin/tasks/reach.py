@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..kinematics import ee_positions, inverse_kinematics, task_target
+from ..kinematics import ee_positions, inverse_kinematics, inverse_kinematics_closest, task_target
 from ..robot import Robot
 from ..validation import as_float_array
 from .base import HAND_MODES, TASKS, Goal, Setting, Task
@@ -79,6 +80,26 @@ class HandReach(Task):
         qt = inverse_kinematics(robot, p, q_init=at.q0, closest=hand_space)
         ee = p if hand_space else ee_positions(robot, qt)
         return Goal(self, (HandAt(-1, p, qt), HandAtRest(-1, np.zeros(robot.nv))), qt, ee, hand_space)
+
+    @classmethod
+    def goals(cls, tasks: Sequence[Task], at: Setting) -> list[Goal]:
+        """The goals of many hand reaches: the starts of the hand-space ones from one batched inverse
+        kinematics (:func:`~synergy_pin.kinematics.inverse_kinematics_closest`), the others one by one."""
+        robot = at.robot
+        batched = [i for i, t in enumerate(tasks) if type(t) is HandReach and at.in_hand_space(t.mode, "HandReach")]
+        if len(batched) < 2:
+            return [t.goal(at) for t in tasks]
+        # Every target checked first, in order, so the first bad one raises as the loop's would.
+        points = {i: task_target(robot, tasks[i].p_target, "p_target") for i in batched}  # type: ignore[attr-defined]
+        starts = dict(zip(batched, inverse_kinematics_closest(robot, np.array(list(points.values())), q_init=at.q0)))
+        out = []
+        for i, t in enumerate(tasks):
+            if i not in starts:
+                out.append(t.goal(at))
+                continue
+            p, qt = points[i], starts[i]
+            out.append(Goal(t, (HandAt(-1, p, qt), HandAtRest(-1, np.zeros(robot.nv))), qt, p, True))
+        return out
 
 
 TASKS.register("joint-reach", JointReach)
