@@ -942,6 +942,48 @@ def bench_payback(sz: Sizes, args: argparse.Namespace, timing: Timing, rep: Repo
             f"(target <= {target:g})")
         rep.add(Figure(f"payback_{arm}", label, n, "reaches", f"{n:.1f}", f"<= {target:g}", n <= target,
                        f"synthesis {fmt_time(synth)} / (Crocoddyl {fmt_time(croc)}{source} - ours {fmt_time(ours)})"))
+        if arm == "ur5" and not given:
+            bench_small_payback(robot, croc, target, quick, timing, rep)
+
+
+#: The smaller ur5 synthesis of the payback study (docs/performance.md): K minimum-jerk signals on the 100-step
+#: grid, a G-target development grid, at most M synergies. The smallest tried whose 25 refined reaches all land.
+SMALL_SYNTHESIS = (20, 16, 10)
+
+
+def bench_small_payback(robot: Robot, croc: float, target: float, quick: bool, timing: Timing, rep: Report) -> None:
+    """The payback of the smaller ur5 synthesis (:data:`SMALL_SYNTHESIS`, 100 steps, as Crocoddyl's 100 knots):
+    its wall time (min of two), the median over 25 hand targets of its refined reach, how many land."""
+    from synergy_pin.synthesis import LAND_M, SPEED_M_S, DevelopmentSettings, Exploration, synthesize_with
+    from synergy_pin.tasks import reach_targets
+
+    k, g, m = SMALL_SYNTHESIS
+    explore = Exploration("minimum-jerk", k, DURATION, 100)
+    develop_with = DevelopmentSettings(1e-3, m, grid_size=g)
+    seconds = []
+    for _ in range(1 if quick else 2):
+        t0 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", sp.SynergyPinWarning)
+            res = synthesize_with(robot, "best", explore, develop_with, held_out=0, seed=0)
+        seconds.append(time.perf_counter() - t0)
+    synth, syn = min(seconds), res.synergies
+    targets, _ = reach_targets(syn.robot, 3 if quick else 25, seed=1000)
+    sols = [syn.solve(ee_target=p, refine=True) for p in targets]
+    landed = sum(bool(s.hand_error is not None and s.hand_speed is not None and s.hand_error <= LAND_M
+                      and s.hand_speed <= SPEED_M_S) for s in sols)
+    items = {f"reach{i}": Timed(lambda p=p: syn.solve(ee_target=p, refine=True)) for i, p in enumerate(targets)}
+    t = timing.run("payback_ur5_small", items, cap=30.0)
+    ours = float(np.median([t[f"reach{i}"] for i in range(len(targets))]))
+    label = f"smaller ur5 synthesis ({k} signals, grid {g}, <= {m} synergies) pays for itself after N reaches"
+    note = (f"synthesis {fmt_time(synth)} ({syn.n_synergies} synergies) / (Crocoddyl {fmt_time(croc)} - ours "
+            f"{fmt_time(ours)}); {landed} of {len(sols)} refined reaches land")
+    n = synth / (croc - ours) if croc > ours else math.inf
+    say(f"    ur5, smaller synthesis ({k} minimum-jerk signals, grid {g}, at most {m} synergies): {note}: "
+        f"N = {n:.1f} reaches (target <= {target:g})")
+    rep.raw_seconds["synthesis_ur5_small"] = synth
+    rep.add(Figure("payback_ur5_small", label, n, "reaches", f"{n:.1f}", f"<= {target:g}",
+                   n <= target and landed == len(sols), note))
 
 
 def crocoddyl_seconds(items: Sequence[str]) -> dict[str, float]:
