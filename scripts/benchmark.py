@@ -65,7 +65,9 @@ What is measured (robot: ``Robot.load("planar_arm_2dof")``, T = 1 s, N = 1000 st
    development), our median refined hand reach that lands, and after how many
    reaches the set pays for itself against Crocoddyl FDDP:
    ``N = synthesis_time / (croc_reach_time - our_reach_time)``, target <= 10 on
-   ur5 (:func:`bench_payback`). Crocoddyl's time comes from this run's section [7]
+   ur5 (:func:`bench_payback`); and on ur5 the same for a smaller synthesis
+   (:data:`SMALL_SYNTHESIS`: 20 signals, a 16-target grid, at most 10 synergies, on
+   100 steps), with how many of its 25 refined reaches land. Crocoddyl's time comes from this run's section [7]
    (the same 100-step grid on both sides), else from ``--crocoddyl-seconds ARM=S``; without either the script
    says how to get it.
 
@@ -942,7 +944,7 @@ def bench_payback(sz: Sizes, args: argparse.Namespace, timing: Timing, rep: Repo
             f"(target <= {target:g})")
         rep.add(Figure(f"payback_{arm}", label, n, "reaches", f"{n:.1f}", f"<= {target:g}", n <= target,
                        f"synthesis {fmt_time(synth)} / (Crocoddyl {fmt_time(croc)}{source} - ours {fmt_time(ours)})"))
-        if arm == "ur5" and not given:
+        if arm == "ur5":
             bench_small_payback(robot, croc, target, quick, timing, rep)
 
 

@@ -34,7 +34,7 @@ FIGURES = {
     "reach_kernel_random", "reach_solve", "reach_solve_verify", "evaluate_per_target", "batch_vs_loop",
     "develop", "grid_map", "forward_map", "subset_study",
     "refine_cost_planar_arm_2dof", "sensitivities_planar_arm_2dof", "refine_cost_ur5", "sensitivities_ur5",
-    "refine_joint_ur5", "synthesis_ur5", "payback_ur5", "synthesis_panda", "payback_panda",
+    "refine_joint_ur5", "synthesis_ur5", "payback_ur5", "payback_ur5_small", "synthesis_panda", "payback_panda",
     "refine_vs_crocoddyl", "refine_vs_crocoddyl_batch",
 }
 
