@@ -245,3 +245,41 @@ def test_a_forked_child_simulates_with_threads_of_its_own() -> None:
 
 def _final_q(robot: sp.Robot, u: np.ndarray) -> np.ndarray:
     return sp.simulate(robot, u, duration=T, engine="compiled").q[:, -1]
+
+
+def test_symbolic_rnea_matches_pinocchio_on_odd_joints() -> None:
+    """D = RNEA + damping, armature included, on prismatic and unaligned joints under rotated placements."""
+    m = _odd_model()
+    f = symbolic.rnea_function(model.joint_specs(m), np.array(m.gravity.linear))
+    chart = sp.robot.JointChart.of(m)
+    data = m.createData()
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        q, v, a = (rng.uniform(-2, 2, m.nv) for _ in range(3))
+        ref = pin.rnea(m, data, chart.to_pinocchio(q), v, a) + m.damping * v
+        np.testing.assert_allclose(np.array(f(q, v, a)).ravel(), ref, rtol=1e-12, atol=1e-12)
+
+
+# continuous joints (the planar arms, the double pendulum), stiff damping (z1), a 6-joint industrial arm
+@pytest.mark.parametrize("name", ["planar_arm_2dof", "double_pendulum_continuous", "ur5", "z1"])
+def test_inverse_dynamics_compiled_matches_pinocchio(name: str) -> None:
+    robot = _load(name)
+    rng = np.random.default_rng(6)
+    lo, hi = robot.finite_limits()
+    q = lo + (hi - lo) * rng.random((7, 31, robot.nv))
+    v, a = rng.uniform(-3, 3, (2,) + q.shape)
+    assert compiled.rnea_runner(robot) is not None
+    fast = sp.inverse_dynamics(robot, q, v, a)
+    with compiled.pinned("pinocchio"):
+        assert compiled.rnea_runner(robot) is None
+        ref = sp.inverse_dynamics(robot, q, v, a)
+    np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-12 * max(1.0, float(np.max(np.abs(ref)))))
+    # one sample, and many samples split over threads: the same numbers
+    np.testing.assert_array_equal(sp.inverse_dynamics(robot, q[0, :1], v[0, :1], a[0, :1]), fast[0, :1])
+    from synergy_pin.compiled import engine
+
+    lib = compiled._state(robot).lib
+    flat = [np.ascontiguousarray(x.reshape(-1, robot.nv)) for x in (q, v, a)]
+    big = [np.repeat(x, 2 * engine.RNEA_CHUNK // x.shape[0] + 1, axis=0) for x in flat]
+    one, two = engine.rnea(lib, *big, n_threads=1), engine.rnea(lib, *big, n_threads=2)
+    assert np.array_equal(one, two)

@@ -16,6 +16,12 @@ Engines
 - ``"auto"`` (default): ``"compiled"`` where CasADi is installed, else
   ``"pinocchio"``.
 
+The same choice also gives the operator D (:func:`rnea_runner`: the
+library's generated RNEA plus damping, behind
+:func:`synergy_pin.dynamics.inverse_dynamics`) and the hand's kinematics
+(:func:`hand_runner`, :mod:`.hand`) to the compiled code; under
+``"pinocchio"`` both stay Pinocchio's.
+
 The choice, first that is set: ``simulate(..., engine=)``; :func:`pinned`
 (the paper's reproduction); ``Robot.engine``; ``$SYNERGY_PIN_ENGINE``;
 ``"auto"``. It depends on the settings and what is installed, never on
@@ -55,8 +61,8 @@ if TYPE_CHECKING:
     from .codegen import Library
     from .hand import HandLibrary
 
-__all__ = ["ENGINES", "ENV_VAR", "requested_engine", "rk4_runner", "hand_runner", "pinned", "pinocchio_engine",
-           "engine_status", "casadi_installed"]
+__all__ = ["ENGINES", "ENV_VAR", "requested_engine", "rk4_runner", "rnea_runner", "hand_runner", "pinned",
+           "pinocchio_engine", "engine_status", "casadi_installed"]
 
 ENV_VAR = "SYNERGY_PIN_ENGINE"
 
@@ -163,7 +169,22 @@ def _self_check(robot: "Robot", lib: "Library") -> str:
         if finite.any():
             err = float(np.max(np.abs(got[finite] - ref[finite]))) / (1.0 + float(np.max(np.abs(ref[finite]))))
             worst = max(worst, err)
-    return "" if worst <= SELF_CHECK_RTOL else f"its compiled ABA differs from Pinocchio's by {worst:.1e} (relative)"
+    if worst > SELF_CHECK_RTOL:
+        return f"its compiled ABA differs from Pinocchio's by {worst:.1e} (relative)"
+    from .engine import rnea
+
+    q = lo + (hi - lo) * rng.random((3, robot.nv))
+    v, acc = rng.uniform(-1.0, 1.0, (2, 3, robot.nv))
+    got = rnea(lib, q, v, acc)
+    for k in range(3):
+        ref = pin.rnea(robot.model, data, robot.to_pinocchio(q[k]), v[k], acc[k]) + robot.damping * v[k]
+        if not np.array_equal(np.isfinite(ref), np.isfinite(got[k])):
+            return "its compiled RNEA is not finite where Pinocchio's is, or the other way round"
+        finite = np.isfinite(ref)
+        if finite.any():
+            err = float(np.max(np.abs(got[k][finite] - ref[finite]))) / (1.0 + float(np.max(np.abs(ref[finite]))))
+            worst = max(worst, err)
+    return "" if worst <= SELF_CHECK_RTOL else f"its compiled RNEA differs from Pinocchio's by {worst:.1e} (relative)"
 
 
 def _build(robot: "Robot") -> _State:
@@ -226,6 +247,21 @@ def rk4_runner(robot: "Robot", engine: str | None = None) -> Rollout | None:
     from .engine import rk4_rollout
 
     return functools.partial(rk4_rollout, st.lib, n_threads=robot.n_threads)
+
+
+def rnea_runner(robot: "Robot") -> "Callable[..., NDArray[np.float64]] | None":
+    """The compiled operator D for ``robot`` (:func:`.engine.rnea` bound to its library and threads), or ``None``:
+    use Pinocchio's ``rneaInParallel``. Chosen as the RK4 engine is (:func:`requested_engine`; the paper's
+    reproduction pins Pinocchio); where the compiled engine is unavailable, :func:`rk4_runner`'s notice says why."""
+    name = requested_engine(None, robot)
+    if name == "pinocchio" or not casadi_installed():
+        return None
+    st = _state(robot)
+    if st.lib is None:
+        return None
+    from .engine import rnea
+
+    return functools.partial(rnea, st.lib, n_threads=robot.n_threads)
 
 
 def engine_status(robot: "Robot", engine: str | None = None) -> dict[str, Any]:

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from .codegen import Library
 
-__all__ = ["rk4_rollout", "aba", "CHUNKS_PER_THREAD"]
+__all__ = ["rk4_rollout", "aba", "rnea", "CHUNKS_PER_THREAD", "RNEA_CHUNK"]
 
 #: Chunks of signals per thread (see the module docstring).
 CHUNKS_PER_THREAD = 4
@@ -93,6 +93,30 @@ def rk4_rollout(
     if status != 0:
         raise RuntimeError("the compiled RK4 step reported a failure")
     return q, v, a
+
+
+#: Samples per chunk of :func:`rnea` when it runs on several threads (below 2 chunks it runs on the caller's).
+RNEA_CHUNK = 2048
+
+
+def rnea(lib: Library, q: NDArray[np.float64], v: NDArray[np.float64], a: NDArray[np.float64],
+         n_threads: int = 1) -> NDArray[np.float64]:
+    """The operator D of B samples: ``tau = RNEA(q, v, a) + damping ⊙ v``, all (B, nv), C-ordered float64
+    (``q`` with continuous joints as angles). ``n_threads`` threads share the samples in chunks."""
+    B = q.shape[0]
+    tau = np.empty_like(v)
+    fn = lib.lib.synergy_pin_rnea
+    ptrs = (q.ctypes.data, v.ctypes.data, a.ctypes.data, tau.ctypes.data)
+    n = max(1, min(int(n_threads), B // RNEA_CHUNK))
+    if n == 1:
+        status = int(fn(0, B, *ptrs))
+    else:
+        edges = np.linspace(0, B, n * CHUNKS_PER_THREAD + 1).astype(int)
+        futures = [_pool(n).submit(fn, int(lo), int(hi), *ptrs) for lo, hi in zip(edges[:-1], edges[1:]) if hi > lo]
+        status = max(int(f.result()) for f in futures)
+    if status != 0:
+        raise RuntimeError("the compiled RNEA reported a failure")
+    return tau
 
 
 def aba(lib: Library, q: NDArray[np.float64], v: NDArray[np.float64], tau: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 
 from .model import JointSpec
 
-__all__ = ["aba_function", "rk4_step_function"]
+__all__ = ["aba_function", "rnea_function", "rk4_step_function"]
 
 
 # ------------------------------------------------------------------ spatial algebra on SX
@@ -233,6 +233,54 @@ def aba_function(specs: list[JointSpec], gravity: NDArray[np.float64], name: str
         ddq.append(qdd)
         acc.append(_pair(ai + _vec(S[i]) * qdd))
     return ca.Function(name, [q, v, tau], [ca.vertcat(*ddq)], ["q", "v", "tau"], ["a"], {"cse": True})
+
+
+def rnea_function(specs: list[JointSpec], gravity: NDArray[np.float64], name: str = "rnea") -> ca.Function:
+    """``tau = RNEA(q, v, a) + damping ⊙ v`` as a CasADi SX function ``(q, v, a) -> tau``, all (nv,).
+
+    The operator D of :func:`synergy_pin.dynamics.inverse_dynamics`: Pinocchio's recursive Newton-Euler
+    (armature included, ``armature ⊙ a``) plus the joint damping, in the local convention of
+    :func:`aba_function` (the same transforms, the base accelerating at ``-gravity``).
+    """
+    n = len(specs)
+    q, v, a = SX.sym("q", n), SX.sym("v", n), SX.sym("a", n)
+    X: list[Transform] = []
+    S: list[Pair] = []
+    vel: list[Pair] = []
+    acc: list[Pair] = []
+    f: list[Pair] = []
+    zero3 = SX.zeros(3, 1)
+    a0 = (-_const(gravity), zero3)
+    for i, js in enumerate(specs):
+        ax = _const(js.axis)
+        Rp, tp = _const(js.rotation), _const(js.translation)
+        if js.kind == "revolute":
+            joint = (_axis_rotation(js.axis, ca.cos(q[i]), ca.sin(q[i])), zero3)
+            S.append((zero3, ax))
+        else:
+            joint = (SX.eye(3), ax * q[i])
+            S.append((ax, zero3))
+        X.append(((Rp, tp), joint) if _signed_permutation(js.rotation) else ((Rp @ joint[0], tp + Rp @ joint[1]),))
+        vJ = (S[i][0] * v[i], S[i][1] * v[i])
+        if js.parent < 0:
+            vi = vJ
+            ai = _vec(_motion_act_inv(X[i], a0)) + _vec(S[i]) * a[i]  # the base does not move: no v × vJ
+        else:
+            vp = _motion_act_inv(X[i], vel[js.parent])
+            vi = (vp[0] + vJ[0], vp[1] + vJ[1])
+            ai = _vec(_motion_act_inv(X[i], acc[js.parent])) + _vec(_motion_cross(vi, vJ)) + _vec(S[i]) * a[i]
+        vel.append(vi)
+        acc.append(_pair(ai))
+        Y = _const(js.inertia)
+        f.append(_pair(Y @ ai + _vec(_force_cross(vi, _pair(Y @ _vec(vi))))))
+    tau: list[SX] = [SX()] * n
+    for i in reversed(range(n)):
+        js = specs[i]
+        tau[i] = _vec(S[i]).T @ _vec(f[i]) + js.armature * a[i] + js.damping * v[i]
+        if js.parent >= 0:
+            fp = _force_act(X[i], f[i])
+            f[js.parent] = (f[js.parent][0] + fp[0], f[js.parent][1] + fp[1])
+    return ca.Function(name, [q, v, a], [ca.densify(ca.vertcat(*tau))], ["q", "v", "a"], ["tau"], {"cse": True})
 
 
 def rk4_step_function(aba: ca.Function, nv: int, *, inline: bool = True, name: str = "rk4_step") -> ca.Function:

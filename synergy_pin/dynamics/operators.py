@@ -8,6 +8,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from .. import compiled
 from ..exceptions import InvalidInputError
 from ..robot import Robot
 from ..validation import as_float_batch
@@ -29,6 +30,11 @@ def inverse_dynamics(
     accelerations, all with the same shape. Returns ``tau``: (..., nv) [N·m | N].
     ``check=False`` skips the argument checks (for callers that built the
     arrays themselves, on the solver's hot path).
+
+    Where the engine is compiled (:mod:`synergy_pin.compiled`), D is the
+    library's generated RNEA plus damping, equal to Pinocchio's to round-off;
+    under the ``pinocchio`` engine (the paper's reproduction) it is
+    ``pin.rneaInParallel``.
     """
     if check:
         q, v, a = (_batch(robot, n, x) for n, x in (("q", q), ("v", v), ("a", a)))
@@ -36,6 +42,10 @@ def inverse_dynamics(
             raise InvalidInputError(f"q, v and a must have the same shape, got {q.shape}, {v.shape}, {a.shape}")
     q, v, a = np.asarray(q), np.asarray(v), np.asarray(a)
     shape = q.shape
+    compiled_d = compiled.rnea_runner(robot)
+    if compiled_d is not None:  # RNEA and damping as generated C (synergy_pin.compiled), equal to round-off
+        flat = [np.ascontiguousarray(x.reshape(-1, robot.nv), dtype=np.float64) for x in (q, v, a)]
+        return np.asarray(compiled_d(*flat)).reshape(shape)
     Q = np.ascontiguousarray(robot.to_pinocchio(q.reshape(-1, robot.nv)))
     V = np.ascontiguousarray(v.reshape(-1, robot.nv))
     A = np.ascontiguousarray(a.reshape(-1, robot.nv))

@@ -24,11 +24,31 @@ from numpy.typing import NDArray
 __all__ = ["regressor", "kernel", "bound_notes", "fit_gp", "HYPER_NAMES"]
 
 
+#: Line-search steps L-BFGS-B may take per iteration (SciPy's default: 20). On the flat likelihood at the
+#: amplitude cap and the noise floor, 20 were sometimes too few, and whether they were came down to
+#: round-off in the trials (a last-digit change of D decided it): the fit then stopped early.
+MAX_LINE_SEARCH = 100
+
+
+def _lbfgs(obj_func: Any, initial_theta: NDArray[np.float64], bounds: Any) -> tuple[NDArray[np.float64], float]:
+    """scikit-learn's ``"fmin_l_bfgs_b"`` optimiser (SciPy's L-BFGS-B on the log-marginal likelihood and its
+    gradient), with :data:`MAX_LINE_SEARCH`; a stop other than convergence warns as scikit-learn's does."""
+    from scipy.optimize import minimize
+    from sklearn.exceptions import ConvergenceWarning
+
+    res = minimize(obj_func, initial_theta, method="L-BFGS-B", jac=True, bounds=bounds,
+                   options={"maxls": MAX_LINE_SEARCH})
+    if res.status != 0:
+        warnings.warn(f"lbfgs failed to converge after {res.nit} iteration(s) (status={res.status}): {res.message}",
+                      ConvergenceWarning, stacklevel=2)
+    return res.x, float(res.fun)
+
+
 def regressor(kern: Any, optimize: bool) -> Any:
     """A regressor with kernel ``kern``; ``optimize=False``: fitted with the kernel's hyperparameters as they are."""
     from sklearn.gaussian_process import GaussianProcessRegressor
 
-    return GaussianProcessRegressor(kernel=kern, optimizer="fmin_l_bfgs_b" if optimize else None,
+    return GaussianProcessRegressor(kernel=kern, optimizer=_lbfgs if optimize else None,
                                     normalize_y=False, n_restarts_optimizer=0, copy_X_train=True)
 
 

@@ -34,6 +34,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ..compiled import hand_runner
+from ..compiled.hand import HandLibrary
 from ..kinematics import frame_jacobian, scratch_data
 from ..robot import Robot
 
@@ -91,13 +92,13 @@ def min_metric_solution(A: NDArray[np.float64], b: NDArray[np.float64], Winv_hal
 
 
 # ------------------------------------------------------------------ batched
-def _hands(robot: Robot, data: pin.Data, q: NDArray[np.float64], axes: list[int]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _hands(robot: Robot, data: pin.Data, q: NDArray[np.float64], axes: list[int], lib: HandLibrary | None
+           ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Hand positions (M, m) and task Jacobians (M, m, nv) at postures (M, nv).
 
-    The compiled hand kinematics (:func:`~synergy_pin.compiled.hand_runner`) does all M in one call where the
-    engine is compiled; else Pinocchio, one posture at a time.
+    ``lib``, the compiled hand kinematics (:func:`~synergy_pin.compiled.hand_runner`, asked once per solve), does
+    all M in one call; ``None``: Pinocchio, one posture at a time.
     """
-    lib = hand_runner(robot)
     if lib is not None:
         P3, J3, _ = lib.batch(q)
         return P3[:, axes], J3[:, axes]
@@ -116,6 +117,82 @@ def _min_norm_batch(A: NDArray[np.float64], b: NDArray[np.float64], rtol: float)
     inv = np.where(keep, 1.0 / np.where(keep, s, 1.0), 0.0)
     c = np.einsum("mri,mr->mi", U, b) * inv
     return np.einsum("mik,mi->mk", Vt, c)
+
+
+#: Margin of :class:`_RestNullSpace`: a target takes the null-space solve where every singular value the
+#: stacked SVD keeps is this many times above its truncation threshold, and every one it drops this many
+#: times below; elsewhere the stacked SVD itself.
+NULL_SPACE_MARGIN = 1e3
+
+#: Fewer targets than this in one solve take the stacked SVD directly (for one, both cost the same).
+NULL_SPACE_MIN_ROWS = 2
+
+
+class _RestNullSpace:
+    """Minimum-norm solutions of ``[H; C] x = [h; c]`` for M hand blocks H (M, m, K) and one constant C (R, K),
+    as the stacked SVD of :func:`_min_norm_batch` gives them, at a fraction of its cost.
+
+    That SVD, of an (m + R, K) matrix per target and step, costs most of a hand-space solve, while C (the
+    conditions at 0 and the rest at T) is the same for every target and step. With C = U S Vᵀ split at its
+    rank r into the kept directions V_r and the null space N: ``x = C⁺c + N z`` meets the C rows for every z,
+    and since C⁺c ⊥ N z the least-norm x takes the least-norm z of ``(H N) z = h − H C⁺c``: one SVD of the
+    small (m, K − r) block. r is C's rank as the stacked SVD sees it, relative to the whole matrix's scale
+    (a reduced set's responses all end at rest, so its C is round-off and r = 0: the hand rows alone).
+    That is the stacked solution itself, to round-off, for a target whose singular values all sit clearly
+    on one side of the stacked truncation (:data:`NULL_SPACE_MARGIN`, checked with bounds on the stacked
+    matrix's singular values); the other targets take the stacked SVD.
+    """
+
+    def __init__(self, C: NDArray[np.float64], m: int, rtol: float) -> None:
+        self.C, self.m, self.rtol = C, m, rtol
+        U, self.s, Vt = np.linalg.svd(C, full_matrices=True)
+        self.U, self.V = U, Vt.T
+        self._parts: dict[int, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
+
+    def _split(self, r: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(C⁺ on the first r directions (K, R), the other K − r directions N (K, K − r))."""
+        if r not in self._parts:
+            pinv = (self.V[:, :r] / self.s[:r]) @ self.U[:, :r].T
+            self._parts[r] = (pinv, np.ascontiguousarray(self.V[:, r:]))
+        return self._parts[r]
+
+    def solve(self, H: NDArray[np.float64], h: NDArray[np.float64], c: NDArray[np.float64] | None) -> NDArray[np.float64]:
+        """x (M, K) for H (M, m, K), h (M, m) and c (M, R) (``None``: zeros)."""
+        M, m, K = H.shape
+        if M < NULL_SPACE_MIN_ROWS:  # its bookkeeping costs more than the SVDs it saves
+            return self._stacked(H, h, c)
+        s, margin = self.s, NULL_SPACE_MARGIN
+        hF = np.sqrt(np.einsum("mik,mik->m", H, H))  # ‖H‖F per target
+        top = float(s[0]) if s.size else 0.0
+        # Every target's stacked matrix has its largest singular value in [max(top, ‖H‖F/√m), √2 max(top, ‖H‖F)]:
+        # C's rank as the stacked SVDs see it, when no singular value of C lies near any of their cuts.
+        t_lo = self.rtol * max(top, float(hF.min()) / np.sqrt(m))
+        t_hi = self.rtol * np.sqrt(2.0) * max(top, float(hF.max()))
+        r = int(np.count_nonzero(s > margin * t_hi))
+        if r != int(np.count_nonzero(s > t_lo / margin)) or K - r < m:
+            return self._stacked(H, h, c)
+        pinv, N = self._split(r)
+        xp = c @ pinv.T if c is not None and r > 0 else None  # (M, K)
+        B = H @ N  # (M, m, K − r)
+        rhs = h - np.einsum("mik,mk->mi", H, xp) if xp is not None else h
+        U, sv, Vt = np.linalg.svd(B, full_matrices=False)
+        # The stacked matrix is [[H V_r, B], [S_r, 0]] in these coordinates: its smallest singular value is at
+        # least σ(B) σ(S_r) / (σ(B) + σ(S_r) + ‖H‖) (σ(B) itself when r = 0).
+        sb = sv[:, -1]
+        low = sb if r == 0 else sb * s[r - 1] / (sb + s[r - 1] + hF)
+        ok = low > margin * t_hi
+        z = np.einsum("mik,mi->mk", Vt, np.einsum("mri,mr->mi", U, rhs) / np.where(ok[:, None], sv, 1.0))
+        x = z @ N.T if xp is None else xp + z @ N.T
+        if not ok.all():
+            bad = np.flatnonzero(~ok)
+            x[bad] = self._stacked(H[bad], h[bad], None if c is None else c[bad])
+        return x
+
+    def _stacked(self, H: NDArray[np.float64], h: NDArray[np.float64], c: NDArray[np.float64] | None) -> NDArray[np.float64]:
+        M = H.shape[0]
+        A = np.concatenate([H, np.broadcast_to(self.C, (M,) + self.C.shape)], axis=1)
+        b = np.concatenate([h, np.zeros((M, self.C.shape[0])) if c is None else c], axis=1)
+        return _min_norm_batch(A, b, self.rtol)
 
 
 def solve_hand_batch(
@@ -140,6 +217,7 @@ def solve_hand_batch(
     """
     axes = list(robot.task_axes)
     data = scratch_data(robot.model)
+    lib = hand_runner(robot)
     M, K = alpha0.shape
     p_star = np.asarray(p_targets, dtype=float)[:, axes]
     Winv_half = None
@@ -147,22 +225,22 @@ def solve_hand_batch(
     if metric is not None:
         evals, evecs = np.linalg.eigh(metric)
         Winv_half = (evecs / np.sqrt(evals)) @ evecs.T
-    rest = np.broadcast_to(C_rest, (M,) + C_rest.shape)
+    rows = _RestNullSpace(C_rest if Winv_half is None else C_rest @ Winv_half, len(axes), rtol)
 
-    def solve(A: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    def solve(H: NDArray[np.float64], h: NDArray[np.float64], c: NDArray[np.float64] | None) -> NDArray[np.float64]:
+        """The least-(W-)norm x with H x = h (the hand rows) and C_rest x = c (``None``: 0)."""
         if Winv_half is None:
-            return _min_norm_batch(A, b, rtol)
-        return _min_norm_batch(A @ Winv_half, b, rtol) @ Winv_half.T
+            return rows.solve(H, h, c)
+        return rows.solve(H @ Winv_half, h, c) @ Winv_half.T
 
     def restore(alpha: NDArray[np.float64], P: NDArray[np.float64], J: NDArray[np.float64], err: NDArray[np.float64], steps: int):
         for _ in range(steps):
             todo = np.flatnonzero(err >= tol)
             if todo.size == 0:
                 break
-            A = np.concatenate([J[todo] @ delta_T, rest[todo]], axis=1)
-            b = np.concatenate([p_star[todo] - P[todo], -np.einsum("rk,mk->mr", C_rest, alpha[todo])], axis=1)
-            trial = alpha[todo] + solve(A, b)
-            Pt, Jt = _hands(robot, data, q0 + trial @ delta_T.T, axes)
+            trial = alpha[todo] + solve(J[todo] @ delta_T, p_star[todo] - P[todo],
+                                        -np.einsum("rk,mk->mr", C_rest, alpha[todo]))
+            Pt, Jt = _hands(robot, data, q0 + trial @ delta_T.T, axes, lib)
             et = np.linalg.norm(p_star[todo] - Pt, axis=1)
             better = et < err[todo]
             idx = todo[better]
@@ -172,20 +250,17 @@ def solve_hand_batch(
         return alpha, P, J, err
 
     alpha = alpha0.copy()
-    P, J = _hands(robot, data, q0 + alpha @ delta_T.T, axes)
+    P, J = _hands(robot, data, q0 + alpha @ delta_T.T, axes, lib)
     err = np.linalg.norm(p_star - P, axis=1)
     iters = np.zeros(M, dtype=np.int64)
     active = np.ones(M, dtype=bool)
-    zeros_rest = np.zeros((M, C_rest.shape[0]))
     for _ in range(max_iter):
         idx = np.flatnonzero(active)
         if idx.size == 0:
             break
         a_i = alpha[idx]
         JD = J[idx] @ delta_T
-        A = np.concatenate([JD, rest[idx]], axis=1)
-        b = np.concatenate([p_star[idx] - P[idx] + np.einsum("mrk,mk->mr", JD, a_i), zeros_rest[: idx.size]], axis=1)
-        cand = solve(A, b)
+        cand = solve(JD, p_star[idx] - P[idx] + np.einsum("mrk,mk->mr", JD, a_i), None)
         # A target already met whose whole Gauss–Newton step is below the settled threshold has converged:
         # a line search could only add a fraction of that step (the objective's change is then round-off,
         # so it halved ~14 times to a step of ~1e-13 relative) and the iteration would stop after it anyway.
@@ -207,7 +282,7 @@ def solve_hand_batch(
         for _ in range(16):
             full = left.size == idx.size
             tr = a_i + step[:, None] * d_i if full else a_i[left] + step[left, None] * d_i[left]
-            Pt, Jt = _hands(robot, data, q0 + tr @ delta_T.T, axes)
+            Pt, Jt = _hands(robot, data, q0 + tr @ delta_T.T, axes, lib)
             et = np.linalg.norm((p_i if full else p_i[left]) - Pt, axis=1)
             if np.any(et >= tol):
                 tr, Pt, Jt, et = restore(tr, Pt, Jt, et, 4)
