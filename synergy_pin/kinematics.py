@@ -74,8 +74,15 @@ def scratch_data(model: pin.Model) -> Any:
 
 
 def ee_positions(robot: Robot, q: NDArray[np.float64]) -> NDArray[np.float64]:
-    """End-effector positions. ``q``: (..., nv) [rad | m] -> (..., 3) [m]."""
+    """End-effector positions. ``q``: (..., nv) [rad | m] -> (..., 3) [m].
+
+    Where the engine is compiled, all postures in one call of the compiled hand kinematics
+    (:mod:`synergy_pin.compiled.hand`, equal to round-off); else Pinocchio, one posture at a time.
+    """
     q = np.asarray(q, dtype=float)
+    lib = hand_runner(robot)
+    if lib is not None and q.size:
+        return lib.batch(np.ascontiguousarray(q.reshape(-1, robot.nv)))[0].reshape(q.shape[:-1] + (3,))
     flat = robot.to_pinocchio(q.reshape(-1, robot.nv))
     out = np.empty((flat.shape[0], 3))
     m, d, f = robot.model, scratch_data(robot.model), robot.ee_frame_id
@@ -107,8 +114,12 @@ def frame_jacobian(model: pin.Model, data: Any, q_pin: NDArray[np.float64], fram
 
 
 def ee_jacobians(robot: Robot, q: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Translational end-effector Jacobians in world axes: (..., nv) -> (..., 3, nv) [m/rad]."""
+    """Translational end-effector Jacobians in world axes: (..., nv) -> (..., 3, nv) [m/rad] (compiled, as
+    :func:`ee_positions`, where the engine is)."""
     q = np.asarray(q, dtype=float)
+    lib = hand_runner(robot)
+    if lib is not None and q.size:
+        return lib.batch(np.ascontiguousarray(q.reshape(-1, robot.nv)))[1].reshape(q.shape[:-1] + (3, robot.nv))
     flat = robot.to_pinocchio(q.reshape(-1, robot.nv))
     out = np.empty((flat.shape[0], 3, robot.nv))
     m, d, f = robot.model, scratch_data(robot.model), robot.ee_frame_id
@@ -130,6 +141,12 @@ def ee_jdot_qdot(robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64]) -
     hand acceleration is ``J q̈ + J̇ q̇``).
     """
     q = np.asarray(q, dtype=float)
+    lib = hand_runner(robot)
+    if lib is not None and q.size:
+        vq = np.ascontiguousarray(np.broadcast_to(np.asarray(v, dtype=float), q.shape).reshape(-1, robot.nv))
+        jdv = lib.batch(np.ascontiguousarray(q.reshape(-1, robot.nv)), vq)[2]
+        assert jdv is not None
+        return jdv.reshape(q.shape[:-1] + (3,))
     flat = robot.to_pinocchio(q.reshape(-1, robot.nv))
     vel = np.asarray(v, dtype=float).reshape(-1, robot.nv)
     out = np.empty((flat.shape[0], 3))

@@ -1,8 +1,8 @@
 """The compiled hand kinematics (synergy_pin.compiled.hand) against Pinocchio, one posture at a time.
 
 Pinocchio's ``computeFrameJacobian``, ``updateFramePlacement`` and classical frame acceleration
-(``kinematics.ee_positions`` / ``ee_jacobians`` / ``ee_jdot_qdot``, plain loops over postures) are the slow
-reference; the compiled library must agree to round-off on every joint kind it accepts, and the solvers
+(``kinematics.ee_positions`` / ``ee_jacobians`` / ``ee_jdot_qdot`` under the pinocchio engine, plain loops over
+postures) are the slow reference; the compiled library must agree to round-off on every joint kind it accepts, and the solvers
 that use it (straight-line exploration paths, inverse kinematics, the hand-space solve) must give the
 same answers with it as without it.
 """
@@ -53,9 +53,16 @@ def _states(robot: sp.Robot, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]
 def _assert_matches(robot: sp.Robot, lib: chand.HandLibrary, n: int = 40, seed: int = 0) -> None:
     q, v = _states(robot, n, seed)
     p, J, jdv = lib.batch(q, v)
-    np.testing.assert_allclose(p, kinematics.ee_positions(robot, q), rtol=0, atol=1e-13)
-    np.testing.assert_allclose(J, kinematics.ee_jacobians(robot, q), rtol=0, atol=1e-13)
-    np.testing.assert_allclose(jdv, kinematics.ee_jdot_qdot(robot, q, v), rtol=0, atol=1e-12)
+    with compiled.pinned("pinocchio"):  # the kinematics functions through Pinocchio, one posture at a time
+        p_ref, J_ref = kinematics.ee_positions(robot, q), kinematics.ee_jacobians(robot, q)
+        a_ref = kinematics.ee_jdot_qdot(robot, q, v)
+    np.testing.assert_allclose(p, p_ref, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(J, J_ref, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(jdv, a_ref, rtol=0, atol=1e-12)
+    # and the same functions on the compiled route: its numbers, in the shapes asked for
+    np.testing.assert_array_equal(kinematics.ee_positions(robot, q.reshape(4, -1, robot.nv)), p.reshape(4, -1, 3))
+    np.testing.assert_array_equal(kinematics.ee_jacobians(robot, q[0]), J[0])
+    np.testing.assert_array_equal(kinematics.ee_jdot_qdot(robot, q, v), jdv)
     p2, J2, none = lib.batch(q)  # without velocities: the same p and J, no J̇v
     assert none is None and np.array_equal(p2, p) and np.array_equal(J2, J)
 

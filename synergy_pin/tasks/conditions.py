@@ -363,12 +363,18 @@ class HandAtRest(Condition):
     def _scale(self, robot: Robot, q_end: NDArray[np.float64]) -> float:
         # ℓ is the same at every refinement step of a reach (one q_end): kept from the last call, since a
         # Jacobian and its SVD cost more than the rest of the residual.
-        last = self.__dict__.get("_scale_at")
-        if last is not None and last[0] is robot and np.array_equal(last[1], q_end):
-            return float(last[2])
+        kept = self._kept_scale(robot, q_end)
+        if kept is not None:
+            return kept
         scale = _hand_scale(robot, q_end)
         self.__dict__["_scale_at"] = (robot, np.array(q_end, dtype=float), scale)
         return scale
+
+    def _kept_scale(self, robot: Robot, q_end: NDArray[np.float64]) -> float | None:
+        last = self.__dict__.get("_scale_at")
+        if last is not None and last[0] is robot and np.array_equal(last[1], q_end):
+            return float(last[2])
+        return None
 
     @classmethod
     def residual_each(cls, conditions: Sequence[Condition], robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64],
@@ -377,7 +383,14 @@ class HandAtRest(Condition):
         rest = [c for c in conditions if isinstance(c, HandAtRest) and c.n == n]
         if len(rest) != len(conditions):
             return None
-        scales: NDArray[np.float64] = np.array([c._scale(robot, q_end[k]) for k, c in enumerate(rest)], dtype=np.float64)
+        kept = [c._kept_scale(robot, q_end[k]) for k, c in enumerate(rest)]
+        scales = np.array([np.nan if x is None else x for x in kept], dtype=np.float64)
+        new = np.flatnonzero(np.isnan(scales))
+        if new.size:  # the tasks' first residual: every ℓ from one batch of Jacobians (the same numbers as one by one)
+            J = ee_jacobians(robot, q_end[new])[:, list(robot.task_axes)]
+            scales[new] = np.linalg.norm(J, ord=2, axis=(1, 2))
+            for k in new:
+                rest[int(k)].__dict__["_scale_at"] = (robot, np.array(q_end[k], dtype=float), float(scales[k]))
         return np.asarray(scales[:, None] * v[:, n], dtype=np.float64)
 
     def measure(self, robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
