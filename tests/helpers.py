@@ -8,6 +8,7 @@ import socket
 import time
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import synergy_pin as sp
@@ -142,3 +143,22 @@ def outward_address() -> str | None:
     except OSError:
         pass
     return next((a for a in candidates if not ipaddress.ip_address(a).is_loopback), None)
+
+
+def odd_model() -> pin.Model:
+    """A chain of prismatic and unaligned joints under rotated placements, full inertias, armature and damping
+    (what the compiled routes must handle beyond a URDF's axis-aligned revolute joints)."""
+    m = pin.Model()
+    rng = np.random.default_rng(3)
+    joints = [pin.JointModelRZ(), pin.JointModelPrismaticUnaligned(np.array([0.6, 0.0, 0.8])),
+              pin.JointModelRevoluteUnaligned(np.array([1.0, 2.0, 2.0]) / 3.0), pin.JointModelPY(),
+              pin.JointModelRUBX(), pin.JointModelRevoluteUnboundedUnaligned()]
+    parent = 0
+    for i, jm in enumerate(joints):
+        placement = pin.SE3(pin.rpy.rpyToMatrix(*rng.uniform(-1, 1, 3)), rng.uniform(-0.2, 0.2, 3))
+        parent = m.addJoint(parent, jm, placement, f"j{i}")
+        L = np.diag(rng.uniform(0.01, 0.05, 3))
+        m.appendBodyToJoint(parent, pin.Inertia(rng.uniform(0.5, 2.0), rng.uniform(-0.1, 0.1, 3), L), pin.SE3.Identity())
+    m.armature[:] = rng.uniform(0.0, 0.1, m.nv)
+    m.damping[:] = rng.uniform(0.0, 0.5, m.nv)
+    return m

@@ -19,6 +19,7 @@ from synergy_pin import compiled, signals
 from synergy_pin.exceptions import InvalidInputError, SimulationError, SynergyPinWarning
 
 import reference
+from helpers import odd_model
 from urdf_factory import serial_arm
 
 pytest.importorskip("casadi", reason="the compiled engine needs CasADi: pip install -e '.[fast]'")
@@ -84,26 +85,8 @@ def test_damping_start_velocity_and_threads(tmp_path: Path) -> None:
     assert np.array_equal(one.q, two.q) and np.array_equal(one.a, two.a)  # signals are independent: same bits
 
 
-def _odd_model() -> pin.Model:
-    """Prismatic and unaligned joints under rotated placements, full inertias, armature and damping."""
-    m = pin.Model()
-    rng = np.random.default_rng(3)
-    joints = [pin.JointModelRZ(), pin.JointModelPrismaticUnaligned(np.array([0.6, 0.0, 0.8])),
-              pin.JointModelRevoluteUnaligned(np.array([1.0, 2.0, 2.0]) / 3.0), pin.JointModelPY(),
-              pin.JointModelRUBX(), pin.JointModelRevoluteUnboundedUnaligned()]
-    parent = 0
-    for i, jm in enumerate(joints):
-        placement = pin.SE3(pin.rpy.rpyToMatrix(*rng.uniform(-1, 1, 3)), rng.uniform(-0.2, 0.2, 3))
-        parent = m.addJoint(parent, jm, placement, f"j{i}")
-        L = np.diag(rng.uniform(0.01, 0.05, 3))
-        m.appendBodyToJoint(parent, pin.Inertia(rng.uniform(0.5, 2.0), rng.uniform(-0.1, 0.1, 3), L), pin.SE3.Identity())
-    m.armature[:] = rng.uniform(0.0, 0.1, m.nv)
-    m.damping[:] = rng.uniform(0.0, 0.5, m.nv)
-    return m
-
-
 def test_symbolic_aba_matches_pinocchio_on_odd_joints() -> None:
-    m = _odd_model()
+    m = odd_model()
     specs = model.joint_specs(m)
     assert [s.kind for s in specs] == ["revolute", "prismatic", "revolute", "prismatic", "revolute", "revolute"]
     f = symbolic.aba_function(specs, np.array(m.gravity.linear))
@@ -249,7 +232,7 @@ def _final_q(robot: sp.Robot, u: np.ndarray) -> np.ndarray:
 
 def test_symbolic_rnea_matches_pinocchio_on_odd_joints() -> None:
     """D = RNEA + damping, armature included, on prismatic and unaligned joints under rotated placements."""
-    m = _odd_model()
+    m = odd_model()
     f = symbolic.rnea_function(model.joint_specs(m), np.array(m.gravity.linear))
     chart = sp.robot.JointChart.of(m)
     data = m.createData()

@@ -21,6 +21,7 @@ import synergy_pin as sp
 from synergy_pin import compiled, kinematics
 from synergy_pin.exceptions import SynergyPinWarning
 
+from helpers import odd_model
 from urdf_factory import serial_arm
 
 pytest.importorskip("casadi", reason="the compiled kinematics needs CasADi: pip install -e '.[fast]'")
@@ -86,15 +87,9 @@ def test_matches_pinocchio_with_gripper_and_hand_offset(tmp_path: Path) -> None:
 
 def test_odd_joints_and_placements() -> None:
     """Prismatic and unaligned joints under general rotated placements, hand frame with its own placement."""
-    m = pin.Model()
+    m = odd_model()
     rng = np.random.default_rng(3)
-    joints = [pin.JointModelRZ(), pin.JointModelPrismaticUnaligned(np.array([0.6, 0.0, 0.8])),
-              pin.JointModelRevoluteUnaligned(np.array([1.0, 2.0, 2.0]) / 3.0), pin.JointModelPY(),
-              pin.JointModelRUBX(), pin.JointModelRevoluteUnboundedUnaligned()]
-    parent = 0
-    for i, jm in enumerate(joints):
-        placement = pin.SE3(pin.rpy.rpyToMatrix(*rng.uniform(-1, 1, 3)), rng.uniform(-0.2, 0.2, 3))
-        parent = m.addJoint(parent, jm, placement, f"j{i}")
+    parent = m.njoints - 1
     fid = m.addFrame(pin.Frame("tip", parent, pin.SE3(pin.rpy.rpyToMatrix(0.3, -0.2, 0.1), np.array([0.1, 0.05, -0.2])),
                                pin.FrameType.OP_FRAME))
     specs = model.joint_specs(m)

@@ -43,7 +43,7 @@ import numpy as np
 from .model import JointSpec
 
 __all__ = ["CompileError", "BuildOptions", "Library", "cache_dir", "model_key", "library_path", "is_cached", "build",
-           "generate_source", "compile_library", "INLINE_MAX_OPS", "MAX_OPS"]
+           "generate_source", "compile_library", "load_checked", "INLINE_MAX_OPS", "MAX_OPS"]
 
 #: Bumped whenever the generated code changes for the same model (invalidates the cache).
 GENERATOR_VERSION = 3
@@ -198,18 +198,24 @@ def generate_source(specs: list[JointSpec], gravity: np.ndarray, key: str) -> tu
     return cg.dump() + driver, {"aba_ops": ops, "inline": int(inline), "step_ops": int(step.n_instructions())}
 
 
+def load_checked(path: Path, key: str, key_symbol: str) -> ctypes.CDLL:
+    """The shared library at ``path``, if its ``key_symbol()`` returns ``key``; else :class:`CompileError`."""
+    try:
+        lib = ctypes.CDLL(str(path))
+        getattr(lib, key_symbol).restype = ctypes.c_char_p
+        found = getattr(lib, key_symbol)().decode()
+    except (OSError, AttributeError) as exc:
+        raise CompileError(f"cannot load {path}: {exc}") from None
+    if found != key:
+        raise CompileError(f"{path} was built for key {found}, not {key}")
+    return lib
+
+
 class Library:
     """A loaded rollout library: ``rollout`` and ``aba`` with their ctypes signatures."""
 
     def __init__(self, path: Path, key: str, compile_seconds: float | None) -> None:
-        try:
-            lib = ctypes.CDLL(str(path))
-            lib.synergy_pin_key.restype = ctypes.c_char_p
-            found = lib.synergy_pin_key().decode()
-        except (OSError, AttributeError) as exc:
-            raise CompileError(f"cannot load {path}: {exc}") from None
-        if found != key:
-            raise CompileError(f"{path} was built for key {found}, not {key}")
+        lib = load_checked(path, key, "synergy_pin_key")
         dp = ctypes.POINTER(ctypes.c_double)
         ll = ctypes.c_longlong
         lib.synergy_pin_rollout.argtypes = [ll, ll, ll, ctypes.c_double, dp, dp, dp, dp, dp, dp, dp]

@@ -34,7 +34,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from .codegen import BuildOptions, CompileError, casadi_version, compile_library, library_path
+from .codegen import BuildOptions, CompileError, casadi_version, compile_library, library_path, load_checked
 from .model import JointSpec, UnsupportedModel
 
 __all__ = ["HandSpec", "hand_spec", "HandLibrary", "build_hand", "hand_key", "self_check", "HAND_GENERATOR_VERSION"]
@@ -149,14 +149,7 @@ class HandLibrary:
     """A loaded hand library: :meth:`batch` computes the kinematics of M postures in one C call."""
 
     def __init__(self, path: Path, key: str, nv: int, compile_seconds: float | None) -> None:
-        try:
-            lib = ctypes.CDLL(str(path))
-            lib.synergy_pin_hand_key.restype = ctypes.c_char_p
-            found = lib.synergy_pin_hand_key().decode()
-        except (OSError, AttributeError) as exc:
-            raise CompileError(f"cannot load {path}: {exc}") from None
-        if found != key:
-            raise CompileError(f"{path} was built for key {found}, not {key}")
+        lib = load_checked(path, key, "synergy_pin_hand_key")
         ll, vp = ctypes.c_longlong, ctypes.c_void_p  # arrays go as addresses: data_as() costs ~1 µs each
         lib.synergy_pin_hand.argtypes = [ll, ll, vp, vp, vp, vp, vp]
         lib.synergy_pin_hand.restype = ctypes.c_int

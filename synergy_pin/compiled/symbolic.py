@@ -162,25 +162,16 @@ def _pair(x: SX) -> Pair:
     return x[:3], x[3:]
 
 
-def aba_function(specs: list[JointSpec], gravity: NDArray[np.float64], name: str = "aba") -> ca.Function:
-    """``a = ABA(q, v, tau - damping ⊙ v)`` as a CasADi SX function ``(q, v, tau) -> a``, all (nv,).
+def _joint_transforms(specs: list[JointSpec], q: SX) -> tuple[list[Transform], list[Pair]]:
+    """Each joint's ``liMi`` (as factors) and motion subspace S_i at the symbolic coordinates ``q`` (nv,).
 
-    ``q`` holds joint coordinates (continuous joints as angles), ``gravity``
-    (3,) [m/s²] the model's. Damping is applied as Pinocchio-based
-    :mod:`synergy_pin.dynamics` does: ``-damping ⊙ v`` added to the torque.
+    liMi = placement * joint(q_i). A placement whose rotation is a signed permutation (URDF rpy of
+    multiples of π/2) stays a factor of its own: applied alone it costs sign flips only. Any other
+    placement is multiplied into the joint's transform once, so every transport applies one general
+    rotation rather than two.
     """
-    n = len(specs)
-    q, v, tau = SX.sym("q", n), SX.sym("v", n), SX.sym("tau", n)
-    # liMi = placement * joint(q_i). A placement whose rotation is a signed permutation (URDF rpy
-    # of multiples of π/2) stays a factor of its own: applied alone it costs sign flips only.
-    # Any other placement is multiplied into the joint's transform once, so every transport
-    # below applies one general rotation rather than two.
     X: list[Transform] = []
     S: list[Pair] = []
-    vel: list[Pair] = []
-    bias: list[Pair] = []
-    Ia: list[SX] = []
-    pA: list[SX] = []
     zero3 = SX.zeros(3, 1)
     for i, js in enumerate(specs):
         ax = _const(js.axis)
@@ -191,10 +182,26 @@ def aba_function(specs: list[JointSpec], gravity: NDArray[np.float64], name: str
         else:
             joint = (SX.eye(3), ax * q[i])
             S.append((ax, zero3))
-        if _signed_permutation(js.rotation):
-            X.append(((Rp, tp), joint))
-        else:
-            X.append(((Rp @ joint[0], tp + Rp @ joint[1]),))
+        X.append(((Rp, tp), joint) if _signed_permutation(js.rotation) else ((Rp @ joint[0], tp + Rp @ joint[1]),))
+    return X, S
+
+
+def aba_function(specs: list[JointSpec], gravity: NDArray[np.float64], name: str = "aba") -> ca.Function:
+    """``a = ABA(q, v, tau - damping ⊙ v)`` as a CasADi SX function ``(q, v, tau) -> a``, all (nv,).
+
+    ``q`` holds joint coordinates (continuous joints as angles), ``gravity``
+    (3,) [m/s²] the model's. Damping is applied as Pinocchio-based
+    :mod:`synergy_pin.dynamics` does: ``-damping ⊙ v`` added to the torque.
+    """
+    n = len(specs)
+    q, v, tau = SX.sym("q", n), SX.sym("v", n), SX.sym("tau", n)
+    X, S = _joint_transforms(specs, q)
+    vel: list[Pair] = []
+    bias: list[Pair] = []
+    Ia: list[SX] = []
+    pA: list[SX] = []
+    zero3 = SX.zeros(3, 1)
+    for i, js in enumerate(specs):
         vJ = (S[i][0] * v[i], S[i][1] * v[i])
         if js.parent < 0:
             vi = vJ
@@ -244,23 +251,13 @@ def rnea_function(specs: list[JointSpec], gravity: NDArray[np.float64], name: st
     """
     n = len(specs)
     q, v, a = SX.sym("q", n), SX.sym("v", n), SX.sym("a", n)
-    X: list[Transform] = []
-    S: list[Pair] = []
+    X, S = _joint_transforms(specs, q)
     vel: list[Pair] = []
     acc: list[Pair] = []
     f: list[Pair] = []
     zero3 = SX.zeros(3, 1)
     a0 = (-_const(gravity), zero3)
     for i, js in enumerate(specs):
-        ax = _const(js.axis)
-        Rp, tp = _const(js.rotation), _const(js.translation)
-        if js.kind == "revolute":
-            joint = (_axis_rotation(js.axis, ca.cos(q[i]), ca.sin(q[i])), zero3)
-            S.append((zero3, ax))
-        else:
-            joint = (SX.eye(3), ax * q[i])
-            S.append((ax, zero3))
-        X.append(((Rp, tp), joint) if _signed_permutation(js.rotation) else ((Rp @ joint[0], tp + Rp @ joint[1]),))
         vJ = (S[i][0] * v[i], S[i][1] * v[i])
         if js.parent < 0:
             vi = vJ
