@@ -138,9 +138,12 @@ class _RestNullSpace:
     and since C⁺c ⊥ N z the least-norm x takes the least-norm z of ``(H N) z = h − H C⁺c``: one SVD of the
     small (m, K − r) block. r is C's rank as the stacked SVD sees it, relative to the whole matrix's scale
     (a reduced set's responses all end at rest, so its C is round-off and r = 0: the hand rows alone).
-    That is the stacked solution itself, to round-off, for a target whose singular values all sit clearly
-    on one side of the stacked truncation (:data:`NULL_SPACE_MARGIN`, checked with bounds on the stacked
-    matrix's singular values); the other targets take the stacked SVD.
+    That is the stacked solution itself for a target whose singular values all sit clearly on one side of
+    the stacked truncation (:data:`NULL_SPACE_MARGIN`, checked with bounds on the stacked matrix's singular
+    values), up to the rows both drop: they perturb it by at most their size over the smallest value kept
+    (1e-6 relative at the margin; round-off for C's rows at 0, and a reduced set's rest rows, which are
+    round-off themselves: 1e-12 relative measured on ur5, panda and the planar 3-DOF arm). The other
+    targets take the stacked SVD.
     """
 
     def __init__(self, C: NDArray[np.float64], m: int, rtol: float) -> None:
