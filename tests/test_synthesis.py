@@ -148,22 +148,3 @@ def test_landing_report_under_binding_torque_limits_uses_the_limits_tolerance(de
     np.testing.assert_array_equal(rep.inside, [s.within_limits for s in sols])
     assert rep.record()["refined_within_effort"] == int(rep.in_effort.sum()) >= 3
     assert rep.record()["failures"] >= int((~rep.in_effort).sum())
-
-
-def test_reduce_with_kept_plans_is_the_set_planned_whole() -> None:
-    """The greedy development keeps its proto-tasks' hand-space plans between steps: a set reduced from kept
-    plans (only the new proto-task planned) is the one planned whole, to round-off."""
-    robot = sp.Robot.load("ur5")
-    full = SynergySet.explore(robot, sp.signals.minimum_jerk(robot, 16, n_steps=60, seed=0))
-    g = workspace_grid(robot, 40, seed=0, mode="hand")
-    plans: dict = {}
-    for k in (2, 3, 5):
-        protos = g.p[[3, 17, 29, 8, 21][:k]]
-        kept = reduce(full, hand_targets=protos, plans=plans)
-        whole = reduce(full, hand_targets=protos)
-        assert len(plans) == k  # each proto-task planned once
-        for a, b in ((kept.theta.q, whole.theta.q), (kept.theta.a, whole.theta.a), (kept.phi, whole.phi)):
-            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * (1.0 + float(np.max(np.abs(b)))))
-        assert kept.info["proto_tasks_hand"] == whole.info["proto_tasks_hand"]
-    again = reduce(full, hand_targets=np.vstack([g.p[[3]], g.p[[3]]]), plans=plans)  # a target twice: planned once
-    np.testing.assert_array_equal(again.theta.q[0], again.theta.q[1])

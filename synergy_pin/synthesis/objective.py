@@ -114,11 +114,10 @@ class _Grid:
             self.batch = full.batch([HandReach(p, mode="hand") for p in self.targets])
         else:
             self.batch = full.batch(q_targets=self.targets)
-        self._plans: dict[bytes, tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]] = {}
 
     def reduced(self, protos: NDArray[np.float64]) -> SynergySet:
-        if self.how == "hand":  # the proto-tasks' plans are kept: each step poses the last step's again
-            return reduce(self.full, hand_targets=protos, criterion=self.criterion, plans=self._plans)
+        if self.how == "hand":
+            return reduce(self.full, hand_targets=protos, criterion=self.criterion)
         return reduce(self.full, protos)
 
     @property

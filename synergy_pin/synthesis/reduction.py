@@ -32,7 +32,6 @@ def reduce(
     hand_targets: NDArray[np.float64] | None = None,
     info: dict[str, Any] | None = None,
     criterion: str = "norm",
-    plans: dict[bytes, tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]] | None = None,
 ) -> SynergySet:
     """The reduced set for P proto-tasks: joint targets ``proto_targets`` (P, nv) [rad | m],
     or hand targets ``hand_targets`` (P, 3) [m] solved in hand space. P synergies.
@@ -40,11 +39,6 @@ def reduce(
     Θ_k = Θ0 α_k with its exact derivatives; Φ_k = D(Θ_k). Each plan stays
     inside the joint limits; a proto-task that Θ0 cannot reach exactly within
     them gets the plan inside them that comes closest.
-
-    ``plans``: hand-space plans of ``full`` kept between calls (the greedy development poses the same
-    proto-tasks again at every step, with one more): by the hand target's bytes, its (q, v, a) rows
-    (N+1, nv) each. Only the targets not in it are planned, and added to it; each plan is the one the
-    whole batch would give, to round-off. The caller keeps one per ``full`` and ``criterion``.
     """
     if (proto_targets is None) == (hand_targets is None):
         raise InvalidInputError("give exactly one of proto_targets (joint postures) / hand_targets")
@@ -52,18 +46,8 @@ def reduce(
     meta.update(info or {})
     if hand_targets is not None:
         hand = np.atleast_2d(np.asarray(hand_targets, dtype=float))
-        options = dataclasses.replace(_EVALUATE, criterion=criterion)
-        if plans is None:
-            tr = full.interpolate(batch=full.batch([HandReach(p, mode="hand") for p in hand]), options=options).trajectory
-        else:
-            keys = [np.ascontiguousarray(p).tobytes() for p in hand]
-            todo = [i for i, k in enumerate(keys) if k not in plans and k not in keys[:i]]
-            if todo:
-                new = full.interpolate(batch=full.batch([HandReach(hand[i], mode="hand") for i in todo]),
-                                       options=options).trajectory
-                for j, i in enumerate(todo):
-                    plans[keys[i]] = (new.q[j], new.v[j], new.a[j])
-            tr = Trajectory(full.t, *(np.stack([plans[k][c] for k in keys]) for c in range(3)))
+        batch = full.batch([HandReach(p, mode="hand") for p in hand])
+        tr = full.interpolate(batch=batch, options=dataclasses.replace(_EVALUATE, criterion=criterion)).trajectory
         meta["proto_tasks"] = tr.q[:, -1].tolist()
         meta["proto_tasks_hand"] = hand.tolist()
     else:
