@@ -10,7 +10,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from synergy_pin.solver import hand
 from synergy_pin.solver.hand import _min_norm_batch, _RestNullSpace
 
 RTOL = 1e-9
@@ -49,8 +48,9 @@ def test_null_space_solution_is_the_stacked_one(c_scale: float, c_rank: int, wit
 
 
 def test_every_row_is_the_stacked_one_when_some_fall_back(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Rows whose hand block is nearly dependent on C's rows (the stacked SVD truncates there) and rows too
-    few for the shortcut take the stacked SVD; every row still equals it."""
+    """Rows whose hand block is nearly dependent on C's rows (the stacked SVD truncates there) take the stacked
+    SVD; every row still equals it, and each row is solved as it would be alone (the way a target is solved
+    never depends on the rest of the batch)."""
     rng = np.random.default_rng(8)
     H, C, h, c = _case(rng, 30, 3, 10, 18, 6, 1.0)
     H[:5, 0] = C[0] + 1e-13 * rng.normal(size=10)  # a hand row almost in C's row space
@@ -59,13 +59,15 @@ def test_every_row_is_the_stacked_one_when_some_fall_back(monkeypatch: pytest.Mo
     real = ns._stacked
     monkeypatch.setattr(ns, "_stacked", lambda *a: (calls.append(a[0].shape[0]), real(*a))[1])
     got = ns.solve(H, h, c)
-    assert calls and calls[0] >= 5  # the dependent rows went to the stacked SVD
+    assert calls == [5]  # exactly the dependent rows went to the stacked SVD
     np.testing.assert_allclose(got, _stacked(H, C, h, c), rtol=0, atol=1e-9 * (1.0 + float(np.max(np.abs(got)))))
+    for i in (0, 7, 29):
+        np.testing.assert_allclose(ns.solve(H[i:i + 1], h[i:i + 1], c[i:i + 1])[0], got[i], rtol=0, atol=1e-13)
+    H[10] *= 1e6  # a row of another scale does not change how the others are solved
     calls.clear()
-    small = ns.solve(H[:hand.NULL_SPACE_MIN_ROWS - 1], h[:hand.NULL_SPACE_MIN_ROWS - 1], c[:hand.NULL_SPACE_MIN_ROWS - 1])
-    assert calls == [hand.NULL_SPACE_MIN_ROWS - 1]
-    np.testing.assert_array_equal(small, _stacked(H[:hand.NULL_SPACE_MIN_ROWS - 1], C, h[:hand.NULL_SPACE_MIN_ROWS - 1],
-                                                  c[:hand.NULL_SPACE_MIN_ROWS - 1]))
+    again = ns.solve(H, h, c)
+    assert calls[0] >= 5  # the dependent rows still go to the stacked SVD, the others not (row 10 may)
+    np.testing.assert_allclose(np.delete(again, 10, axis=0), np.delete(got, 10, axis=0), rtol=0, atol=1e-13)
 
 
 def test_fewer_null_directions_than_hand_rows_take_the_stacked_svd() -> None:
@@ -91,7 +93,7 @@ def test_hand_space_plans_of_a_grid_are_unchanged(monkeypatch: pytest.MonkeyPatc
     monkeypatch.setattr(_RestNullSpace, "_split", lambda self, r: (taken.append(r), split(self, r))[1])
     fast = syn.interpolate(batch=syn.batch(tasks))
     assert taken  # the shortcut was used
-    monkeypatch.setattr(hand, "NULL_SPACE_MIN_ROWS", 10**9)
+    monkeypatch.setattr(_RestNullSpace, "solve", lambda self, H, h, c: self._stacked(H, h, c))  # the SVD alone
     slow = syn.interpolate(batch=syn.batch(tasks))
     np.testing.assert_allclose(fast.alpha, slow.alpha, rtol=0, atol=1e-8 * (1.0 + float(np.max(np.abs(slow.alpha)))))
     np.testing.assert_allclose(fast.err_interpolation, slow.err_interpolation, rtol=0, atol=1e-11)

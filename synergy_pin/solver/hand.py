@@ -124,9 +124,6 @@ def _min_norm_batch(A: NDArray[np.float64], b: NDArray[np.float64], rtol: float)
 #: times below; elsewhere the stacked SVD itself.
 NULL_SPACE_MARGIN = 1e3
 
-#: Fewer targets than this in one solve take the stacked SVD directly (for one, both cost the same).
-NULL_SPACE_MIN_ROWS = 2
-
 
 class _RestNullSpace:
     """Minimum-norm solutions of ``[H; C] x = [h; c]`` for M hand blocks H (M, m, K) and one constant C (R, K),
@@ -139,8 +136,9 @@ class _RestNullSpace:
     small (m, K − r) block. r is C's rank as the stacked SVD sees it, relative to the whole matrix's scale
     (a reduced set's responses all end at rest, so its C is round-off and r = 0: the hand rows alone).
     That is the stacked solution itself for a target whose singular values all sit clearly on one side of
-    the stacked truncation (:data:`NULL_SPACE_MARGIN`, checked with bounds on the stacked matrix's singular
-    values), up to the rows both drop: they perturb it by at most their size over the smallest value kept
+    its stacked truncation (:data:`NULL_SPACE_MARGIN`, checked with bounds on the stacked matrix's singular
+    values, for each target alone: which way a target is solved never depends on the rest of the batch),
+    up to the rows both drop: they perturb it by at most their size over the smallest value kept
     (1e-6 relative at the margin; round-off for C's rows at 0, and a reduced set's rest rows, which are
     round-off themselves: 1e-12 relative measured on ur5, panda and the planar 3-DOF arm). The other
     targets take the stacked SVD.
@@ -162,32 +160,36 @@ class _RestNullSpace:
     def solve(self, H: NDArray[np.float64], h: NDArray[np.float64], c: NDArray[np.float64] | None) -> NDArray[np.float64]:
         """x (M, K) for H (M, m, K), h (M, m) and c (M, R) (``None``: zeros)."""
         M, m, K = H.shape
-        if M < NULL_SPACE_MIN_ROWS:  # its bookkeeping costs more than the SVDs it saves
-            return self._stacked(H, h, c)
         s, margin = self.s, NULL_SPACE_MARGIN
         hF = np.sqrt(np.einsum("mik,mik->m", H, H))  # ‖H‖F per target
         top = float(s[0]) if s.size else 0.0
-        # Every target's stacked matrix has its largest singular value in [max(top, ‖H‖F/√m), √2 max(top, ‖H‖F)]:
-        # C's rank as the stacked SVDs see it, when no singular value of C lies near any of their cuts.
-        t_lo = self.rtol * max(top, float(hF.min()) / np.sqrt(m))
-        t_hi = self.rtol * np.sqrt(2.0) * max(top, float(hF.max()))
-        r = int(np.count_nonzero(s > margin * t_hi))
-        if r != int(np.count_nonzero(s > t_lo / margin)) or K - r < m:
-            return self._stacked(H, h, c)
-        pinv, N = self._split(r)
-        xp = c @ pinv.T if c is not None and r > 0 else None  # (M, K)
-        B = H @ N  # (M, m, K − r)
-        rhs = h - np.einsum("mik,mk->mi", H, xp) if xp is not None else h
-        U, sv, Vt = np.linalg.svd(B, full_matrices=False)
-        # The stacked matrix is [[H V_r, B], [S_r, 0]] in these coordinates: its smallest singular value is at
-        # least σ(B) σ(S_r) / (σ(B) + σ(S_r) + ‖H‖) (σ(B) itself when r = 0).
-        sb = sv[:, -1]
-        low = sb if r == 0 else sb * s[r - 1] / (sb + s[r - 1] + hF)
-        ok = low > margin * t_hi
-        z = np.einsum("mik,mi->mk", Vt, np.einsum("mri,mr->mi", U, rhs) / np.where(ok[:, None], sv, 1.0))
-        x = z @ N.T if xp is None else xp + z @ N.T
-        if not ok.all():
-            bad = np.flatnonzero(~ok)
+        # Each target's stacked matrix has its largest singular value in [max(top, ‖H‖F/√m), √2 max(top, ‖H‖F)],
+        # so its SVD cuts between t_lo and t_hi. C's rank as that SVD sees it is r where no singular value of
+        # C lies near the cut. Decided target by target: a target's x never depends on the others in the batch.
+        t_lo = self.rtol * np.maximum(top, hF / np.sqrt(m))
+        t_hi = self.rtol * np.sqrt(2.0) * np.maximum(top, hF)
+        kept = np.count_nonzero(s[None, :] > margin * t_hi[:, None], axis=1)
+        sure = (kept == np.count_nonzero(s[None, :] > t_lo[:, None] / margin, axis=1)) & (K - kept >= m)
+        x = np.empty((M, K))
+        todo = np.ones(M, dtype=bool)
+        for r in (np.unique(kept[sure]) if sure.any() else ()):
+            rows = np.flatnonzero(sure & (kept == r))
+            pinv, N = self._split(int(r))
+            Hr = H[rows]
+            xp = c[rows] @ pinv.T if c is not None and r > 0 else None  # (n, K)
+            B = Hr @ N  # (n, m, K − r)
+            rhs = h[rows] - np.einsum("mik,mk->mi", Hr, xp) if xp is not None else h[rows]
+            U, sv, Vt = np.linalg.svd(B, full_matrices=False)
+            # The stacked matrix is [[H V_r, B], [S_r, 0]] in these coordinates: its smallest singular value is
+            # at least σ(B) σ(S_r) / (σ(B) + σ(S_r) + ‖H‖) (σ(B) itself when r = 0).
+            sb = sv[:, -1]
+            low = sb if r == 0 else sb * s[r - 1] / (sb + s[r - 1] + hF[rows])
+            ok = low > margin * t_hi[rows]
+            z = np.einsum("mik,mi->mk", Vt, np.einsum("mri,mr->mi", U, rhs) / np.where(ok[:, None], sv, 1.0))
+            x[rows[ok]] = (z @ N.T if xp is None else xp + z @ N.T)[ok]
+            todo[rows[ok]] = False
+        if todo.any():
+            bad = np.flatnonzero(todo)
             x[bad] = self._stacked(H[bad], h[bad], None if c is None else c[bad])
         return x
 

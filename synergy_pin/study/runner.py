@@ -38,6 +38,7 @@ cluster before any work):
 from __future__ import annotations
 
 import asyncio
+import logging
 import os
 import shutil
 import warnings
@@ -355,6 +356,10 @@ def _run(client: Any, todo: list[Cell], output: _Output, keep_sets: bool,
                 on_record(record)
     except KeyboardInterrupt:
         with deferred():  # a second Ctrl-C must not cut the clean-up short
+            # The run ends in one line: the scheduler's ERROR that a key was forgotten while being gathered
+            # (the cells cancelled below) is this interrupt, seen from the inside, and no news to the user.
+            for name in ("distributed", "distributed.scheduler", "distributed.client", "distributed.core"):
+                logging.getLogger(name).setLevel(logging.CRITICAL)
             try:
                 client.cancel(pending, force=True)
             except Exception:
