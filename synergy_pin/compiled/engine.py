@@ -104,6 +104,9 @@ def rnea(lib: Library, q: NDArray[np.float64], v: NDArray[np.float64], a: NDArra
     """The operator D of B samples: ``tau = RNEA(q, v, a) + damping ⊙ v``, all (B, nv), C-ordered float64
     (``q`` with continuous joints as angles). ``n_threads`` threads share the samples in chunks."""
     B = q.shape[0]
+    if not (q.shape == v.shape == a.shape and q.ndim == 2) or not all(
+            x.dtype == np.float64 and x.flags.c_contiguous for x in (q, v, a)):
+        raise ValueError(f"rnea needs C-ordered float64 (B, nv) arrays of one shape, got {q.shape}, {v.shape}, {a.shape}")
     tau = np.empty_like(v)
     fn = lib.lib.synergy_pin_rnea
     ptrs = (q.ctypes.data, v.ctypes.data, a.ctypes.data, tau.ctypes.data)
