@@ -238,3 +238,12 @@ def test_hand_reach_goals_batched_as_the_loop() -> None:
     with pytest.raises(sp.InvalidInputError) as together:
         sp.HandReach.goals(bad, at)
     assert str(together.value) == str(looped.value)
+    # errors of different kinds, in an order the loop decides: a posture task out of reach before a bad target
+    mixed = tasks[:2] + [sp.HandReach([5.0, 0.0, 0.0], mode="posture"), sp.HandReach([0.1, 0.2], mode="hand"),
+                         sp.HandReach(targets[1], mode="sideways")]
+    for order in (mixed, mixed[:2] + mixed[3:], mixed[:2] + mixed[4:] + mixed[2:4]):
+        with pytest.raises(sp.SynergyPinError) as looped:
+            [t.goal(at) for t in order]
+        with pytest.raises(sp.SynergyPinError) as together:
+            sp.HandReach.goals(order, at)
+        assert type(together.value) is type(looped.value) and str(together.value) == str(looped.value)

@@ -86,20 +86,22 @@ class HandReach(Task):
         """The goals of many hand reaches: the starts of the hand-space ones from one batched inverse
         kinematics (:func:`~synergy_pin.kinematics.inverse_kinematics_closest`), the others one by one."""
         robot = at.robot
-        batched = [i for i, t in enumerate(tasks) if type(t) is HandReach and at.in_hand_space(t.mode, "HandReach")]
-        if len(batched) < 2:
-            return [t.goal(at) for t in tasks]
-        # Every target checked first, in order, so the first bad one raises as the loop's would.
-        points = {i: task_target(robot, tasks[i].p_target, "p_target") for i in batched}  # type: ignore[attr-defined]
-        starts = dict(zip(batched, inverse_kinematics_closest(robot, np.array(list(points.values())), q_init=at.q0)))
-        out = []
+        # Task by task, in order, as the loop: every check that can raise (the mode, the target, a posture
+        # task's whole goal) happens here, so the first bad task raises what the loop would; only the
+        # hand-space starts' inverse kinematics, which never raises, is left for one batched call.
+        out: list[Goal | None] = []
+        points: dict[int, NDArray[np.float64]] = {}
         for i, t in enumerate(tasks):
-            if i not in starts:
+            if type(t) is HandReach and at.in_hand_space(t.mode, "HandReach"):
+                points[i] = task_target(robot, t.p_target, "p_target")
+                out.append(None)
+            else:
                 out.append(t.goal(at))
-                continue
-            p, qt = points[i], starts[i]
-            out.append(Goal(t, (HandAt(-1, p, qt), HandAtRest(-1, np.zeros(robot.nv))), qt, p, True))
-        return out
+        if points:
+            starts = inverse_kinematics_closest(robot, np.array(list(points.values())), q_init=at.q0)
+            for (i, p), qt in zip(points.items(), starts):
+                out[i] = Goal(tasks[i], (HandAt(-1, p, qt), HandAtRest(-1, np.zeros(robot.nv))), qt, p, True)
+        return [g for g in out if g is not None]
 
 
 TASKS.register("joint-reach", JointReach)
