@@ -147,44 +147,44 @@ _LIBS: dict[str, "Library"] = {}  # by cache key: robots with the same dynamics 
 _NOTICED: set[tuple[str, str]] = set()
 
 
+def _disagreement(what: str, pairs: list[tuple[NDArray[np.float64], NDArray[np.float64]]]) -> str:
+    """"" if every compiled result matches Pinocchio's reference to :data:`SELF_CHECK_RTOL` (relative to
+    1 + its magnitude, where finite), else what differs; ``pairs``: (compiled, reference) arrays."""
+    worst = 0.0
+    for got, ref in pairs:
+        finite = np.isfinite(ref)
+        if not np.array_equal(finite, np.isfinite(got)):  # a model both engines break on (massless links) agrees
+            return f"its compiled {what} is not finite where Pinocchio's is, or the other way round"
+        if finite.any():
+            err = float(np.max(np.abs(got[finite] - ref[finite]))) / (1.0 + float(np.max(np.abs(ref[finite]))))
+            worst = max(worst, err)
+    return "" if worst <= SELF_CHECK_RTOL else f"its compiled {what} differs from Pinocchio's by {worst:.1e} (relative)"
+
+
 def _self_check(robot: "Robot", lib: "Library") -> str:
-    """"" if the library's ABA matches ``pin.aba`` at a few fixed states, else what differs."""
+    """"" if the library's ABA and RNEA match ``pin.aba`` and ``pin.rnea`` at a few fixed states, else what differs."""
     import pinocchio as pin
 
-    from .engine import aba
+    from .engine import aba, rnea
 
     data = robot.model.createData()
     rng = np.random.default_rng(12345)  # a fixed test pattern, not a result: no user seed needed
     lo, hi = robot.finite_limits()
-    worst = 0.0
+    pairs = []
     for _ in range(3):
         q = lo + (hi - lo) * rng.random(robot.nv)
         v = rng.uniform(-1.0, 1.0, robot.nv)
         tau = rng.uniform(-1.0, 1.0, robot.nv) * (1.0 + np.abs(robot.damping))
         ref = pin.aba(robot.model, data, robot.to_pinocchio(q), v, tau - robot.damping * v)
-        got = aba(lib, q, v, tau)
-        finite = np.isfinite(ref)
-        if not np.array_equal(finite, np.isfinite(got)):  # a model both engines break on (massless links) agrees
-            return "its compiled ABA is not finite where Pinocchio's is, or the other way round"
-        if finite.any():
-            err = float(np.max(np.abs(got[finite] - ref[finite]))) / (1.0 + float(np.max(np.abs(ref[finite]))))
-            worst = max(worst, err)
-    if worst > SELF_CHECK_RTOL:
-        return f"its compiled ABA differs from Pinocchio's by {worst:.1e} (relative)"
-    from .engine import rnea
-
+        pairs.append((aba(lib, q, v, tau), ref))
+    why = _disagreement("ABA", pairs)
+    if why:
+        return why
     q = lo + (hi - lo) * rng.random((3, robot.nv))
     v, acc = rng.uniform(-1.0, 1.0, (2, 3, robot.nv))
     got = rnea(lib, q, v, acc)
-    for k in range(3):
-        ref = pin.rnea(robot.model, data, robot.to_pinocchio(q[k]), v[k], acc[k]) + robot.damping * v[k]
-        if not np.array_equal(np.isfinite(ref), np.isfinite(got[k])):
-            return "its compiled RNEA is not finite where Pinocchio's is, or the other way round"
-        finite = np.isfinite(ref)
-        if finite.any():
-            err = float(np.max(np.abs(got[k][finite] - ref[finite]))) / (1.0 + float(np.max(np.abs(ref[finite]))))
-            worst = max(worst, err)
-    return "" if worst <= SELF_CHECK_RTOL else f"its compiled RNEA differs from Pinocchio's by {worst:.1e} (relative)"
+    return _disagreement("RNEA", [(got[k], pin.rnea(robot.model, data, robot.to_pinocchio(q[k]), v[k], acc[k])
+                                   + robot.damping * v[k]) for k in range(3)])
 
 
 def _build(robot: "Robot") -> _State:

@@ -36,14 +36,15 @@ import time
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 import numpy as np
 
 from .model import JointSpec
 
 __all__ = ["CompileError", "BuildOptions", "Library", "cache_dir", "model_key", "library_path", "is_cached", "build",
-           "generate_source", "compile_library", "load_checked", "INLINE_MAX_OPS", "MAX_OPS"]
+           "generate_source", "compile_library", "load_checked", "cached", "INLINE_MAX_OPS", "MAX_OPS"]
 
 #: Bumped whenever the generated code changes for the same model (invalidates the cache).
 GENERATOR_VERSION = 3
@@ -279,17 +280,28 @@ def build(specs: list[JointSpec], gravity: np.ndarray, opts: BuildOptions | None
     """
     opts = opts or BuildOptions.from_env()
     key = model_key(specs, gravity, opts)
+    return cached(name, key, opts, lambda: generate_source(specs, gravity, key)[0],
+                  lambda path, seconds: Library(path, key, seconds))
+
+
+L = TypeVar("L")
+
+
+def cached(name: str, key: str, opts: BuildOptions, source: Callable[[], str],
+           load: Callable[[Path, float | None], L]) -> L:
+    """The library of ``key``: ``load(path, None)`` from the cache, else ``source()`` compiled into it and
+    ``load(path, seconds)``. A stale or broken cached file is built again; where the cache cannot be
+    written (read-only, permissions), the library is built for this process only, in a temporary folder."""
     path = library_path(name, key)
     if path.exists():
         try:
-            return Library(path, key, None)
+            return load(path, None)
         except CompileError:
             pass  # a stale or broken file: build it again
-    source, _facts = generate_source(specs, gravity, key)
+    text = source()
     try:
-        seconds = compile_library(source, path, opts)
-    except OSError:  # the cache cannot be written (read-only, permissions): build for this process only
-        tmp = Path(tempfile.mkdtemp(prefix="synergy-pin-compiled-")) / path.name  # an unwritable cache
-        seconds = compile_library(source, tmp, opts)
-        path = tmp
-    return Library(path, key, seconds)
+        seconds = compile_library(text, path, opts)
+    except OSError:  # an unwritable cache
+        path = Path(tempfile.mkdtemp(prefix="synergy-pin-compiled-")) / path.name
+        seconds = compile_library(text, path, opts)
+    return load(path, seconds)

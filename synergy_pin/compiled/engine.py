@@ -14,6 +14,7 @@ from __future__ import annotations
 import ctypes
 import os
 import threading
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -39,6 +40,16 @@ def _pool(n: int) -> ThreadPoolExecutor:
         if pool is None:
             pool = _POOLS[n] = ThreadPoolExecutor(max_workers=n, thread_name_prefix="synergy-pin-rk4")
         return pool
+
+
+def _in_chunks(run: Callable[[int, int], int], total: int, n: int) -> int:
+    """``run(k0, k1)`` over ``0 … total`` on ``n`` threads (``CHUNKS_PER_THREAD`` chunks each; one call on this
+    thread when ``n`` is 1); the largest status returned."""
+    if n == 1:
+        return run(0, total)
+    edges = np.linspace(0, total, min(total, CHUNKS_PER_THREAD * n) + 1).astype(int)
+    futures = [_pool(n).submit(run, int(lo), int(hi)) for lo, hi in zip(edges[:-1], edges[1:]) if hi > lo]
+    return max(f.result() for f in futures)
 
 
 def _ptr(a: NDArray[np.float64]) -> "ctypes._Pointer[ctypes.c_double]":
@@ -79,17 +90,7 @@ def rk4_rollout(
     q, v, a = (np.empty((K, n1, nv)) for _ in range(3))
     args = [_ptr(x) for x in (u, u_mid, q0, v0, q, v, a)]
     fn = lib.lib.synergy_pin_rollout
-
-    def run(k0: int, k1: int) -> int:
-        return int(fn(k0, k1, N, float(h), *args))
-
-    n = max(1, min(int(n_threads), K))
-    if n == 1:
-        status = run(0, K)
-    else:
-        edges = np.linspace(0, K, min(K, CHUNKS_PER_THREAD * n) + 1).astype(int)
-        futures = [_pool(n).submit(run, int(lo), int(hi)) for lo, hi in zip(edges[:-1], edges[1:]) if hi > lo]
-        status = max(f.result() for f in futures)
+    status = _in_chunks(lambda k0, k1: int(fn(k0, k1, N, float(h), *args)), K, max(1, min(int(n_threads), K)))
     if status != 0:
         raise RuntimeError("the compiled RK4 step reported a failure")
     return q, v, a
@@ -110,13 +111,7 @@ def rnea(lib: Library, q: NDArray[np.float64], v: NDArray[np.float64], a: NDArra
     tau = np.empty_like(v)
     fn = lib.lib.synergy_pin_rnea
     ptrs = (q.ctypes.data, v.ctypes.data, a.ctypes.data, tau.ctypes.data)
-    n = max(1, min(int(n_threads), B // RNEA_CHUNK))
-    if n == 1:
-        status = int(fn(0, B, *ptrs))
-    else:
-        edges = np.linspace(0, B, n * CHUNKS_PER_THREAD + 1).astype(int)
-        futures = [_pool(n).submit(fn, int(lo), int(hi), *ptrs) for lo, hi in zip(edges[:-1], edges[1:]) if hi > lo]
-        status = max(int(f.result()) for f in futures)
+    status = _in_chunks(lambda k0, k1: int(fn(k0, k1, *ptrs)), B, max(1, min(int(n_threads), B // RNEA_CHUNK)))
     if status != 0:
         raise RuntimeError("the compiled RNEA reported a failure")
     return tau

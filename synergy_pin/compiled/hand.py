@@ -34,7 +34,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from .codegen import BuildOptions, CompileError, casadi_version, compile_library, library_path, load_checked
+from .codegen import BuildOptions, cached, casadi_version, load_checked
 from .model import JointSpec, UnsupportedModel
 
 __all__ = ["HandSpec", "hand_spec", "HandLibrary", "build_hand", "hand_key", "self_check", "HAND_GENERATOR_VERSION"]
@@ -144,7 +144,6 @@ def generate_hand_source(specs: list[JointSpec], hand: HandSpec, key: str) -> st
     return cg.dump() + _DRIVER.format(nv=len(specs), key=key, **sizes)
 
 
-
 class HandLibrary:
     """A loaded hand library: :meth:`batch` computes the kinematics of M postures in one C call."""
 
@@ -200,23 +199,10 @@ class _Buffers:
 def build_hand(specs: list[JointSpec], hand: HandSpec, opts: BuildOptions | None = None,
                name: str = "robot") -> HandLibrary:
     """The hand library: loaded from the cache, else generated and compiled into it (:class:`CompileError`)."""
-    import tempfile
-
     opts = opts or BuildOptions.from_env()
     key = hand_key(specs, hand, opts)
-    path = library_path(f"{name}-hand", key)
-    if path.exists():
-        try:
-            return HandLibrary(path, key, len(specs), None)
-        except CompileError:
-            pass  # a stale or broken file: build it again
-    source = generate_hand_source(specs, hand, key)
-    try:
-        seconds = compile_library(source, path, opts)
-    except OSError:  # the cache cannot be written: build for this process only
-        path = Path(tempfile.mkdtemp(prefix="synergy-pin-compiled-")) / path.name
-        seconds = compile_library(source, path, opts)
-    return HandLibrary(path, key, len(specs), seconds)
+    return cached(f"{name}-hand", key, opts, lambda: generate_hand_source(specs, hand, key),
+                  lambda path, seconds: HandLibrary(path, key, len(specs), seconds))
 
 
 def self_check(robot: Any, lib: HandLibrary) -> str:
