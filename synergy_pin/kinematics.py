@@ -73,6 +73,17 @@ def scratch_data(model: pin.Model) -> Any:
     return data
 
 
+def _compiled_hand(robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64] | None = None
+                   ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64] | None] | None:
+    """The compiled hand kinematics (p, J, J̇v, flat over postures) of ``q`` (..., nv) and ``v`` (broadcast to
+    it), or ``None`` where Pinocchio's is used (the engine, the arm, or no postures)."""
+    lib = hand_runner(robot)
+    if lib is None or not q.size:
+        return None
+    flat_v = None if v is None else np.broadcast_to(v, q.shape).reshape(-1, robot.nv)
+    return lib.batch(q.reshape(-1, robot.nv), flat_v)
+
+
 def ee_positions(robot: Robot, q: NDArray[np.float64]) -> NDArray[np.float64]:
     """End-effector positions. ``q``: (..., nv) [rad | m] -> (..., 3) [m].
 
@@ -80,9 +91,9 @@ def ee_positions(robot: Robot, q: NDArray[np.float64]) -> NDArray[np.float64]:
     (:mod:`synergy_pin.compiled.hand`, equal to round-off); else Pinocchio, one posture at a time.
     """
     q = np.asarray(q, dtype=float)
-    lib = hand_runner(robot)
-    if lib is not None and q.size:
-        return lib.batch(np.ascontiguousarray(q.reshape(-1, robot.nv)))[0].reshape(q.shape[:-1] + (3,))
+    fast = _compiled_hand(robot, q)
+    if fast is not None:
+        return fast[0].reshape(q.shape[:-1] + (3,))
     flat = robot.to_pinocchio(q.reshape(-1, robot.nv))
     out = np.empty((flat.shape[0], 3))
     m, d, f = robot.model, scratch_data(robot.model), robot.ee_frame_id
@@ -117,9 +128,9 @@ def ee_jacobians(robot: Robot, q: NDArray[np.float64]) -> NDArray[np.float64]:
     """Translational end-effector Jacobians in world axes: (..., nv) -> (..., 3, nv) [m/rad] (compiled, as
     :func:`ee_positions`, where the engine is)."""
     q = np.asarray(q, dtype=float)
-    lib = hand_runner(robot)
-    if lib is not None and q.size:
-        return lib.batch(np.ascontiguousarray(q.reshape(-1, robot.nv)))[1].reshape(q.shape[:-1] + (3, robot.nv))
+    fast = _compiled_hand(robot, q)
+    if fast is not None:
+        return fast[1].reshape(q.shape[:-1] + (3, robot.nv))
     flat = robot.to_pinocchio(q.reshape(-1, robot.nv))
     out = np.empty((flat.shape[0], 3, robot.nv))
     m, d, f = robot.model, scratch_data(robot.model), robot.ee_frame_id
@@ -141,12 +152,10 @@ def ee_jdot_qdot(robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64]) -
     hand acceleration is ``J q̈ + J̇ q̇``).
     """
     q = np.asarray(q, dtype=float)
-    lib = hand_runner(robot)
-    if lib is not None and q.size:
-        vq = np.ascontiguousarray(np.broadcast_to(np.asarray(v, dtype=float), q.shape).reshape(-1, robot.nv))
-        jdv = lib.batch(np.ascontiguousarray(q.reshape(-1, robot.nv)), vq)[2]
-        assert jdv is not None
-        return jdv.reshape(q.shape[:-1] + (3,))
+    fast = _compiled_hand(robot, q, np.asarray(v, dtype=float))
+    if fast is not None:
+        assert fast[2] is not None  # given v
+        return fast[2].reshape(q.shape[:-1] + (3,))
     flat = robot.to_pinocchio(q.reshape(-1, robot.nv))
     vel = np.asarray(v, dtype=float).reshape(-1, robot.nv)
     out = np.empty((flat.shape[0], 3))
