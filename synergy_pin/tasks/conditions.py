@@ -338,10 +338,15 @@ class HandAt(Condition):
         return _via_keys(self, robot, t, runs, "err_via") if (self.via or not self.at_end) else {}
 
 
+def _hand_scales(robot: Robot, q_end: NDArray[np.float64]) -> NDArray[np.float64]:
+    """ℓ [m/rad] at each posture ``q_end`` (M, nv): the spectral norm of the hand Jacobian on the task axes (M,)."""
+    J = ee_jacobians(robot, q_end)[:, list(robot.task_axes)]
+    return np.asarray(np.linalg.norm(J, ord=2, axis=(1, 2)), dtype=np.float64)
+
+
 def _hand_scale(robot: Robot, q_end: NDArray[np.float64]) -> float:
-    """ℓ [m/rad]: the spectral norm of the hand Jacobian on the task axes at ``q_end`` (nv,)."""
-    J = ee_jacobians(robot, q_end[None])[:, list(robot.task_axes)]
-    return float(np.linalg.norm(J, ord=2, axis=(1, 2))[0])
+    """ℓ [m/rad] at one posture ``q_end`` (nv,) (:func:`_hand_scales`)."""
+    return float(_hand_scales(robot, q_end[None])[0])
 
 
 @dataclass(frozen=True, eq=False)
@@ -364,17 +369,17 @@ class HandAtRest(Condition):
         # ℓ is the same at every refinement step of a reach (one q_end): kept from the last call, since a
         # Jacobian and its SVD cost more than the rest of the residual.
         kept = self._kept_scale(robot, q_end)
-        if kept is not None:
-            return kept
-        scale = _hand_scale(robot, q_end)
-        self.__dict__["_scale_at"] = (robot, np.array(q_end, dtype=float), scale)
-        return scale
+        return kept if kept is not None else self._keep_scale(robot, q_end, _hand_scale(robot, q_end))
 
     def _kept_scale(self, robot: Robot, q_end: NDArray[np.float64]) -> float | None:
         last = self.__dict__.get("_scale_at")
         if last is not None and last[0] is robot and np.array_equal(last[1], q_end):
             return float(last[2])
         return None
+
+    def _keep_scale(self, robot: Robot, q_end: NDArray[np.float64], scale: float) -> float:
+        self.__dict__["_scale_at"] = (robot, np.array(q_end, dtype=float), scale)
+        return scale
 
     @classmethod
     def residual_each(cls, conditions: Sequence[Condition], robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64],
@@ -384,13 +389,11 @@ class HandAtRest(Condition):
         if len(rest) != len(conditions):
             return None
         kept = [c._kept_scale(robot, q_end[k]) for k, c in enumerate(rest)]
-        scales = np.array([np.nan if x is None else x for x in kept], dtype=np.float64)
-        new = np.flatnonzero(np.isnan(scales))
-        if new.size:  # the tasks' first residual: every ℓ from one batch of Jacobians (the same numbers as one by one)
-            J = ee_jacobians(robot, q_end[new])[:, list(robot.task_axes)]
-            scales[new] = np.linalg.norm(J, ord=2, axis=(1, 2))
-            for k in new:
-                rest[int(k)].__dict__["_scale_at"] = (robot, np.array(q_end[k], dtype=float), float(scales[k]))
+        new = [k for k, x in enumerate(kept) if x is None]
+        if new:  # the tasks' first residual: every ℓ from one batch of Jacobians (the same numbers as one by one)
+            for k, scale in zip(new, _hand_scales(robot, q_end[new])):
+                kept[k] = rest[k]._keep_scale(robot, q_end[k], float(scale))
+        scales = np.array(kept, dtype=np.float64)
         return np.asarray(scales[:, None] * v[:, n], dtype=np.float64)
 
     def measure(self, robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
