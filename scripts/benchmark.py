@@ -870,6 +870,33 @@ CROC_HOWTO = (
 )
 
 
+def timed_synthesis(robot: Robot, explore: Any, develop_with: Any, repeats: int, **kwargs: Any) -> tuple[float, Any]:
+    """``synthesize_with(robot, "best", ...)``: the least wall time [s] of ``repeats`` runs, and the last result."""
+    from synergy_pin.synthesis import synthesize_with
+
+    seconds = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        res = synthesize_with(robot, "best", explore, develop_with, seed=0, **kwargs)
+        seconds.append(time.perf_counter() - t0)
+    return min(seconds), res
+
+
+def refined_reaches(syn: SynergySet, n: int, timing: Timing, label: str) -> tuple[list[float], list[bool]]:
+    """Each of ``n`` hand targets 8-20 cm away (``reach_targets``, seed 1000) refined: its time [s] (this run's
+    harness, min of repeats) and whether it lands (within ``LAND_M`` at most ``SPEED_M_S``)."""
+    from synergy_pin.synthesis import LAND_M, SPEED_M_S
+    from synergy_pin.tasks import reach_targets
+
+    targets, _ = reach_targets(syn.robot, n, seed=1000)
+    items = {f"reach{i}": Timed(lambda p=p: syn.solve(ee_target=p, refine=True)) for i, p in enumerate(targets)}
+    t = timing.run(label, items, cap=30.0)
+    sols = [syn.solve(ee_target=p, refine=True) for p in targets]
+    landed = [s.hand_error is not None and s.hand_speed is not None and s.hand_error <= LAND_M
+              and s.hand_speed <= SPEED_M_S for s in sols]
+    return [t[f"reach{i}"] for i in range(len(targets))], landed
+
+
 def bench_payback(sz: Sizes, args: argparse.Namespace, timing: Timing, rep: Report,
                   arms: Sequence[str] = ("ur5", "panda")) -> None:
     """After how many reaches the synthesis of a set pays for itself against Crocoddyl.
@@ -884,8 +911,7 @@ def bench_payback(sz: Sizes, args: argparse.Namespace, timing: Timing, rep: Repo
     The set pays for itself after ``N = synthesis_time / (croc_reach_time −
     our_reach_time)`` reaches (never, when our reach is not the cheaper).
     """
-    from synergy_pin.synthesis import LAND_M, SPEED_M_S, DevelopmentSettings, Exploration, synthesize_with
-    from synergy_pin.tasks import reach_targets
+    from synergy_pin.synthesis import DevelopmentSettings, Exploration
 
     quick = sz.n_steps < 1000
     n_reach = 3 if quick else 10
@@ -894,26 +920,16 @@ def bench_payback(sz: Sizes, args: argparse.Namespace, timing: Timing, rep: Repo
     develop_with = DevelopmentSettings(grid_size=sz.grid, max_synergies=sz.max_synergies)
     for arm in arms:
         robot = Robot.load(arm, n_threads=args.threads)
-        seconds = []
-        for _ in range(1 if quick else 2):
-            t0 = time.perf_counter()
-            res = synthesize_with(robot, "best", explore, develop_with, seed=0)
-            seconds.append(time.perf_counter() - t0)
-        synth = min(seconds)
+        synth, res = timed_synthesis(robot, explore, develop_with, 1 if quick else 2)
         syn = res.synergies
         stages = ", ".join(f"{k} {v:.1f} s" for k, v in res.seconds.items() if k != "total")
         say(f"    {arm}: synthesis {fmt_time(synth)} ({stages}; {syn.n_synergies} synergies)")
         rep.add(Figure(f"synthesis_{arm}", f"synthesis of the {arm} set (best method)", synth, "s", fmt_time(synth),
                        note=f"{syn.n_synergies} synergies, {explore.n_signals} minimum-jerk signals"))
-        targets, _ = reach_targets(syn.robot, n_reach, seed=1000)
-        items = {f"reach{i}": Timed(lambda p=p: syn.solve(ee_target=p, refine=True)) for i, p in enumerate(targets)}
-        t = timing.run(f"payback_{arm}", items, cap=30.0)
-        sols = [syn.solve(ee_target=p, refine=True) for p in targets]
-        landed = [i for i, s in enumerate(sols) if s.hand_error is not None and s.hand_speed is not None
-                  and s.hand_error <= LAND_M and s.hand_speed <= SPEED_M_S]
-        times = [t[f"reach{i}"] for i in (landed or range(len(sols)))]
-        ours = float(np.median(times))
-        say(f"    {arm}: our refined hand reach {fmt_time(ours)} (median; {len(landed)} of {len(sols)} landed)")
+        times, lands = refined_reaches(syn, n_reach, timing, f"payback_{arm}")
+        landed = [t for t, ok in zip(times, lands) if ok]
+        ours = float(np.median(landed or times))
+        say(f"    {arm}: our refined hand reach {fmt_time(ours)} (median; {len(landed)} of {len(times)} landed)")
         rep.raw_seconds[f"synthesis_{arm}"] = synth
         rep.raw_seconds[f"refined_hand_reach_median_{arm}"] = ours
         croc = rep.raw_seconds.get(CROC_REACH_KEY.format(arm=arm), args.crocoddyl_seconds.get(arm))
@@ -956,36 +972,27 @@ SMALL_SYNTHESIS = (20, 16, 10)
 def bench_small_payback(robot: Robot, croc: float, target: float, quick: bool, timing: Timing, rep: Report) -> None:
     """The payback of the smaller ur5 synthesis (:data:`SMALL_SYNTHESIS`, 100 steps, as Crocoddyl's 100 knots):
     its wall time (min of two), the median over 25 hand targets of its refined reach, how many land."""
-    from synergy_pin.synthesis import LAND_M, SPEED_M_S, DevelopmentSettings, Exploration, synthesize_with
-    from synergy_pin.tasks import reach_targets
+    from synergy_pin.synthesis import DevelopmentSettings, Exploration
 
     k, g, m = SMALL_SYNTHESIS
     explore = Exploration("minimum-jerk", k, DURATION, 100)
     develop_with = DevelopmentSettings(1e-3, m, grid_size=g)
-    seconds = []
-    for _ in range(1 if quick else 2):
-        t0 = time.perf_counter()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", sp.SynergyPinWarning)
-            res = synthesize_with(robot, "best", explore, develop_with, held_out=0, seed=0)
-        seconds.append(time.perf_counter() - t0)
-    synth, syn = min(seconds), res.synergies
-    targets, _ = reach_targets(syn.robot, 3 if quick else 25, seed=1000)
-    sols = [syn.solve(ee_target=p, refine=True) for p in targets]
-    landed = sum(bool(s.hand_error is not None and s.hand_speed is not None and s.hand_error <= LAND_M
-                      and s.hand_speed <= SPEED_M_S) for s in sols)
-    items = {f"reach{i}": Timed(lambda p=p: syn.solve(ee_target=p, refine=True)) for i, p in enumerate(targets)}
-    t = timing.run("payback_ur5_small", items, cap=30.0)
-    ours = float(np.median([t[f"reach{i}"] for i in range(len(targets))]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", sp.SynergyPinWarning)
+        synth, res = timed_synthesis(robot, explore, develop_with, 1 if quick else 2, held_out=0)
+    syn = res.synergies
+    times, lands = refined_reaches(syn, 3 if quick else 25, timing, "payback_ur5_small")
+    landed = sum(lands)
+    ours = float(np.median(times))
     label = f"smaller ur5 synthesis ({k} signals, grid {g}, <= {m} synergies) pays for itself after N reaches"
     note = (f"synthesis {fmt_time(synth)} ({syn.n_synergies} synergies) / (Crocoddyl {fmt_time(croc)} - ours "
-            f"{fmt_time(ours)}); {landed} of {len(sols)} refined reaches land")
+            f"{fmt_time(ours)}); {landed} of {len(times)} refined reaches land")
     n = synth / (croc - ours) if croc > ours else math.inf
     say(f"    ur5, smaller synthesis ({k} minimum-jerk signals, grid {g}, at most {m} synergies): {note}: "
         f"N = {n:.1f} reaches (target <= {target:g})")
     rep.raw_seconds["synthesis_ur5_small"] = synth
     rep.add(Figure("payback_ur5_small", label, n, "reaches", f"{n:.1f}", f"<= {target:g}",
-                   n <= target and landed == len(sols), note))
+                   n <= target and landed == len(times), note))
 
 
 def crocoddyl_seconds(items: Sequence[str]) -> dict[str, float]:
