@@ -6,6 +6,7 @@ import ipaddress
 import os
 import socket
 import time
+from collections.abc import Iterator
 
 import numpy as np
 import pinocchio as pin
@@ -162,3 +163,13 @@ def odd_model() -> pin.Model:
     m.armature[:] = rng.uniform(0.0, 0.1, m.nv)
     m.damping[:] = rng.uniform(0.0, 0.5, m.nv)
     return m
+
+
+def own_compiled_cache(tmp_path_factory: pytest.TempPathFactory, name: str) -> Iterator[None]:
+    """For a module-scoped fixture: compiled libraries built into a cache folder of the module's own (so every
+    run compiles), with the engine left to its default."""
+    mp = pytest.MonkeyPatch()
+    mp.setenv("SYNERGY_PIN_CACHE", str(tmp_path_factory.mktemp(name)))
+    mp.delenv("SYNERGY_PIN_ENGINE", raising=False)
+    yield
+    mp.undo()

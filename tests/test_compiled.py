@@ -19,7 +19,7 @@ from synergy_pin import compiled, signals
 from synergy_pin.exceptions import InvalidInputError, SimulationError, SynergyPinWarning
 
 import reference
-from helpers import odd_model
+from helpers import odd_model, own_compiled_cache
 from urdf_factory import serial_arm
 
 pytest.importorskip("casadi", reason="the compiled engine needs CasADi: pip install -e '.[fast]'")
@@ -31,11 +31,7 @@ T, N = 0.3, 200
 
 @pytest.fixture(scope="module", autouse=True)
 def own_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
-    mp = pytest.MonkeyPatch()
-    mp.setenv("SYNERGY_PIN_CACHE", str(tmp_path_factory.mktemp("compiled-cache")))
-    mp.delenv("SYNERGY_PIN_ENGINE", raising=False)
-    yield
-    mp.undo()
+    yield from own_compiled_cache(tmp_path_factory, "compiled-cache")
 
 
 def _signals(robot: sp.Robot, k: int = 4, seed: int = 1, n: int = N) -> np.ndarray:

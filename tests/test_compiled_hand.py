@@ -21,7 +21,7 @@ import synergy_pin as sp
 from synergy_pin import compiled, kinematics
 from synergy_pin.exceptions import SynergyPinWarning
 
-from helpers import odd_model
+from helpers import odd_model, own_compiled_cache
 from urdf_factory import serial_arm
 
 pytest.importorskip("casadi", reason="the compiled kinematics needs CasADi: pip install -e '.[fast]'")
@@ -32,11 +32,7 @@ from synergy_pin.compiled import model  # noqa: E402
 
 @pytest.fixture(scope="module", autouse=True)
 def own_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
-    mp = pytest.MonkeyPatch()
-    mp.setenv("SYNERGY_PIN_CACHE", str(tmp_path_factory.mktemp("hand-cache")))
-    mp.delenv("SYNERGY_PIN_ENGINE", raising=False)
-    yield
-    mp.undo()
+    yield from own_compiled_cache(tmp_path_factory, "hand-cache")
 
 
 def _load(source: str | Path, **kw: object) -> sp.Robot:
