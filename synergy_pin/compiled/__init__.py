@@ -18,9 +18,11 @@ Engines
 
 The same choice also gives the operator D (:func:`rnea_runner`: the
 library's generated RNEA plus damping, behind
-:func:`synergy_pin.dynamics.inverse_dynamics`) and the hand's kinematics
-(:func:`hand_runner`, :mod:`.hand`) to the compiled code; under
-``"pinocchio"`` both stay Pinocchio's.
+:func:`synergy_pin.dynamics.inverse_dynamics`), the hand's kinematics
+(:func:`hand_runner`, :mod:`.hand`) and the forward dynamics' Jacobians
+(:func:`derivatives_runner`, :mod:`.derivatives`: refinement's sensitivities
+and the feedback's linearisation) to the compiled code; under
+``"pinocchio"`` all three stay Pinocchio's.
 
 The choice, first that is set: ``simulate(..., engine=)``; :func:`pinned`
 (the paper's reproduction); ``Robot.engine``; ``$SYNERGY_PIN_ENGINE``;
@@ -59,9 +61,11 @@ from ..robot.description import ENGINES
 if TYPE_CHECKING:
     from ..robot import Robot
     from .codegen import Library
+    from .derivatives import DerivativeLibrary
     from .hand import HandLibrary
 
-__all__ = ["ENGINES", "ENV_VAR", "requested_engine", "rk4_runner", "rnea_runner", "hand_runner", "pinned",
+__all__ = ["ENGINES", "ENV_VAR", "requested_engine", "rk4_runner", "rnea_runner", "hand_runner", "derivatives_runner",
+           "pinned",
            "pinocchio_engine", "engine_status", "casadi_installed"]
 
 ENV_VAR = "SYNERGY_PIN_ENGINE"
@@ -324,3 +328,49 @@ def hand_runner(robot: "Robot", engine: str | None = None) -> "HandLibrary | Non
         if st is None:
             st = _HAND_STATES[robot] = _build_hand(robot)
     return st[0]
+
+
+# ---------------------------------------------------------------------- the dynamics' derivatives
+_DER_STATES: "weakref.WeakKeyDictionary[Robot, DerivativeLibrary | None]" = weakref.WeakKeyDictionary()
+_DER_LIBS: dict[str, "DerivativeLibrary"] = {}  # by cache key
+
+
+def _build_derivatives(robot: "Robot") -> "DerivativeLibrary | None":
+    from . import codegen
+    from .derivatives import build_derivatives, derivatives_key, reference_pairs
+    from .model import UnsupportedModel, joint_specs
+
+    try:
+        specs = joint_specs(robot.model)
+        gravity = np.array(robot.model.gravity.linear, dtype=float)
+        opts = codegen.BuildOptions.from_env()
+        key = derivatives_key(specs, gravity, opts)
+        lib = _DER_LIBS.get(key)
+        if lib is None:
+            lib = build_derivatives(specs, gravity, opts, name=robot.source)
+            if _disagreement("dynamics derivatives", reference_pairs(robot, lib)):
+                return None
+            _DER_LIBS[key] = lib
+    except (UnsupportedModel, codegen.CompileError):
+        return None
+    except Exception:  # CasADi or the loader failing in a way not foreseen: keep Pinocchio's derivatives
+        return None
+    return lib
+
+
+def derivatives_runner(robot: "Robot") -> "DerivativeLibrary | None":
+    """The compiled Jacobians of ``robot``'s forward dynamics (:class:`.derivatives.DerivativeLibrary`), or
+    ``None``: use ``pin.computeABADerivatives``.
+
+    Chosen as the RK4 engine is (:func:`requested_engine`; the paper's reproduction pins Pinocchio), and
+    only where the compiled RK4 engine itself is available: where it is not, :func:`rk4_runner`'s notice
+    has said why, so this one stays silent (as it does for an arm whose derivatives are too large to be
+    worth compiling, or a library that disagrees with Pinocchio: Pinocchio's derivatives are then used).
+    """
+    name = requested_engine(None, robot)
+    if name == "pinocchio" or not casadi_installed() or _state(robot).lib is None:
+        return None
+    with _LOCK:
+        if robot not in _DER_STATES:
+            _DER_STATES[robot] = _build_derivatives(robot)
+        return _DER_STATES[robot]

@@ -54,6 +54,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from ..compiled import derivatives_runner
 from ..exceptions import InvalidInputError
 from ..kinematics import scratch_data
 from ..robot import Robot
@@ -120,12 +121,19 @@ def aba_jacobians(
     """∂a/∂q, ∂a/∂v (the URDF damping included) and M⁻¹, each (M, J, nv, nv), of the damped forward dynamics
     at the samples ``knots`` (J,) of M paths ``q``, ``v``, ``u`` (M, N+1, nv) [rad | m, rad/s | m/s, N·m | N].
 
-    One ``pin.computeABADerivatives`` per path and knot (Pinocchio 4.1 has no batched version; ~18 µs each on
-    a 6-DOF arm). Shared by the feedback's linearisation and refinement's sensitivities.
+    All states in one call of the compiled derivatives (:func:`~synergy_pin.compiled.derivatives_runner`, ~3 µs
+    each on a 6-DOF arm) where the compiled engine is in use; else one ``pin.computeABADerivatives`` per path
+    and knot (Pinocchio 4.1 has no batched version; ~11 µs each with its copies). Shared by the feedback's
+    linearisation and refinement's sensitivities.
     """
-    model, data = robot.model, scratch_data(robot.model)
     M, _, nv = q.shape
     J = knots.shape[0]
+    lib = derivatives_runner(robot)
+    if lib is not None:
+        qk, vk, uk = (np.ascontiguousarray(x[:, knots]).reshape(M * J, nv) for x in (q, v, u))
+        dq, dv, mi = lib.batch(qk, vk, uk, n_threads=robot.n_threads)
+        return dq.reshape(M, J, nv, nv), dv.reshape(M, J, nv, nv), mi.reshape(M, J, nv, nv)
+    model, data = robot.model, scratch_data(robot.model)
     qp = robot.to_pinocchio(np.ascontiguousarray(q[:, knots]))
     vk = np.ascontiguousarray(v[:, knots])
     damp = robot.damping
