@@ -193,63 +193,116 @@ def span_gaps(
     solver: _Solver, batch: ReachBatch, tolerance: Tolerance = DEFAULT_TOLERANCE, making: SetMaking = SetMaking(),
 ) -> list[SpanGap | None]:
     """For each task of ``batch``: ``None`` when the responses of ``solver`` span its conditions, else the
-    :class:`SpanGap` of the condition its best combination misses most (relative to its tolerance)."""
+    :class:`SpanGap` of the condition its best combination misses most (relative to its tolerance).
+
+    The tasks whose conditions are a point reach in hand space (the hand at a posture at T, the arm at rest
+    there) are checked together first (:func:`_point_reaches_spanned`); the others, and any of those that
+    misses, task by task."""
+    assert batch.hand_space is not None
+    spanned = _point_reaches_spanned(solver, batch, tolerance)
+    return [None if spanned[i] else _gap(solver, batch, i, tolerance, making) for i in range(batch.size)]
+
+
+def _point_reaches_spanned(solver: _Solver, batch: ReachBatch, tolerance: Tolerance) -> NDArray[np.bool_]:
+    """(M,) True for each task that is a point reach in hand space whose blocks the responses span.
+
+    Such a task's conditions (beyond the start's) are a hand posture at T seen through its Jacobian and the
+    joint velocities at T, zero: the same two blocks :func:`_gap` stacks, here for all such tasks at once
+    (one batched Jacobian, one batched SVD). A task that misses is left False, for :func:`_gap` to say how.
+    """
+    robot, theta, q0 = solver.robot, solver.theta, solver.q0
+    N = theta.n_steps
+    out = np.zeros(batch.size, dtype=bool)
+    assert batch.hand_space is not None
+    rows: list[int] = []
+    postures: list[NDArray[np.float64]] = []
+    tols: list[float] = []
+    for i in range(batch.size):
+        cs = [c for c in batch.conditions(i) if c.row not in START_ROWS]
+        if not (batch.hand_space[i] and len(cs) == 2):
+            continue
+        hand, rest = cs
+        if not (hand.on_hand and hand.quantity == "q" and hand.n in (-1, N) and not rest.on_hand
+                and rest.quantity == "v" and rest.n in (-1, N) and not np.any(np.asarray(rest.row_value))):
+            continue
+        rows.append(i)
+        postures.append(np.asarray(hand.row_value, dtype=float))
+        tols.append(max(float(hand.tolerance(tolerance)), SPAN_FLOOR))
+    if not rows:
+        return out
+    axes = list(robot.task_axes)
+    q_at = np.stack(postures)  # (P, nv)
+    J = ee_jacobians(robot, q_at)[:, axes]  # (P, m, nv)
+    Dq = theta.q[:, N].T - q0[:, None]  # (nv, K)
+    Dv = theta.v[:, N].T
+    B = J @ Dq  # (P, m, K)
+    b = np.einsum("pmi,pi->pm", J, robot.difference(q_at, q0))
+    A = np.concatenate([B, np.broadcast_to(Dv, (len(rows),) + Dv.shape)], axis=1)
+    U, s, Vt = np.linalg.svd(A, full_matrices=False)
+    keep = s > SPAN_RTOL * s[:, :1]
+    c = np.einsum("pri,pr->pi", U[:, :B.shape[1]], b)  # Uᵀ rhs: the rest rows' right-hand side is zero
+    alpha = np.einsum("pik,pi->pk", Vt, np.where(keep, c / np.where(keep, s, 1.0), 0.0))
+    miss_hand = np.linalg.norm(np.einsum("pmk,pk->pm", B, alpha) - b, axis=1)
+    miss_rest = np.linalg.norm(alpha @ Dv.T, axis=1)
+    ok = (miss_hand <= np.array(tols)) & (miss_rest <= max(float(tolerance.joint_speed), SPAN_FLOOR))
+    out[np.array(rows)[ok]] = True
+    return out
+
+
+def _gap(solver: _Solver, batch: ReachBatch, i: int, tolerance: Tolerance, making: SetMaking) -> SpanGap | None:
+    """:func:`span_gaps` for task ``i`` alone: its blocks stacked, solved, and the condition missed most."""
     robot, theta, q0 = solver.robot, solver.theta, solver.q0
     N = theta.n_steps
     T = float(theta.t[-1])
     axes = list(robot.task_axes)
     assert batch.hand_space is not None
-    out: list[SpanGap | None] = []
-    for i in range(batch.size):
-        hand_space = bool(batch.hand_space[i])
-        blocks: list[tuple[Condition, NDArray[np.float64], NDArray[np.float64], float, str, bool]] = []
-        for c in batch.conditions(i):
-            if c.row in START_ROWS:
-                continue
-            n = N if c.n < 0 else c.n
-            D = theta.q[:, n].T - q0[:, None] if c.quantity == "q" else theta.v[:, n].T  # (nv, K)
-            if hand_space and c.on_hand:
-                q_at = np.asarray(c.row_value if c.quantity == "q" else batch.q_target[i], dtype=float)
-                J = ee_jacobians(robot, q_at)[axes]
-                B = J @ D
-                b = J @ robot.difference(q_at, q0) if c.quantity == "q" else np.asarray(c.target, dtype=float)[axes]
-                tol, unit, hand = float(c.tolerance(tolerance)), c.unit, True
-            else:
-                B = D
-                b = robot.difference(np.asarray(c.row_value, dtype=float), q0) if c.quantity == "q" \
-                    else np.asarray(c.row_value, dtype=float)
-                moving = c.quantity == "v" and bool(np.any(b))
-                tol = float(tolerance.joint if c.quantity == "q"
-                            else (tolerance.velocity * float(np.linalg.norm(b)) if moving else tolerance.joint_speed))
-                unit, hand = ("rad" if c.quantity == "q" else "rad/s"), False
-            blocks.append((c, B, b, max(tol, SPAN_FLOOR), unit, hand))
-        if not blocks:
-            out.append(None)
+    hand_space = bool(batch.hand_space[i])
+    blocks: list[tuple[Condition, NDArray[np.float64], NDArray[np.float64], float, str, bool]] = []
+    for c in batch.conditions(i):
+        if c.row in START_ROWS:
             continue
-        A = np.vstack([B for _, B, _, _, _, _ in blocks])
-        rhs = np.concatenate([b for _, _, b, _, _, _ in blocks])
-        U, s, Vt = np.linalg.svd(A, full_matrices=False)
-        top = float(s[0]) if s.size else 0.0
-        keep = s > SPAN_RTOL * top
-        alpha = Vt[keep].T @ ((U[:, keep].T @ rhs) / s[keep])
-        worst: SpanGap | None = None
-        worst_ratio = 1.0
-        for c, B, b, tol, unit, hand in blocks:
-            r = B @ alpha - b
-            miss = math.sqrt(float(r.dot(r)))  # np.linalg.norm's own arithmetic for a vector
-            ratio = miss / max(tol, 1e-300)
-            if ratio <= worst_ratio:
-                continue
-            sb = np.linalg.svd(B, compute_uv=False)
-            rank = int(np.sum(sb > SPAN_RTOL * top))  # the condition's own directions, on the stack's scale
-            n = N if c.n < 0 else c.n
-            t = float(theta.t[n])
-            moving_end = c.quantity == "v" and n == N and bool(np.any(np.asarray(c.target)))
-            worst_ratio = ratio
-            worst = SpanGap(i, c.name(), t, miss, tol, unit, moving_end, 0 < n < N, rank, B.shape[0],
-                            _words(c, t, T, hand), making, int(np.sum(keep)))
-        out.append(worst)
-    return out
+        n = N if c.n < 0 else c.n
+        D = theta.q[:, n].T - q0[:, None] if c.quantity == "q" else theta.v[:, n].T  # (nv, K)
+        if hand_space and c.on_hand:
+            q_at = np.asarray(c.row_value if c.quantity == "q" else batch.q_target[i], dtype=float)
+            J = ee_jacobians(robot, q_at)[axes]
+            B = J @ D
+            b = J @ robot.difference(q_at, q0) if c.quantity == "q" else np.asarray(c.target, dtype=float)[axes]
+            tol, unit, hand = float(c.tolerance(tolerance)), c.unit, True
+        else:
+            B = D
+            b = robot.difference(np.asarray(c.row_value, dtype=float), q0) if c.quantity == "q" \
+                else np.asarray(c.row_value, dtype=float)
+            moving = c.quantity == "v" and bool(np.any(b))
+            tol = float(tolerance.joint if c.quantity == "q"
+                        else (tolerance.velocity * float(np.linalg.norm(b)) if moving else tolerance.joint_speed))
+            unit, hand = ("rad" if c.quantity == "q" else "rad/s"), False
+        blocks.append((c, B, b, max(tol, SPAN_FLOOR), unit, hand))
+    if not blocks:
+        return None
+    A = np.vstack([B for _, B, _, _, _, _ in blocks])
+    rhs = np.concatenate([b for _, _, b, _, _, _ in blocks])
+    U, s, Vt = np.linalg.svd(A, full_matrices=False)
+    top = float(s[0]) if s.size else 0.0
+    keep = s > SPAN_RTOL * top
+    alpha = Vt[keep].T @ ((U[:, keep].T @ rhs) / s[keep])
+    worst: SpanGap | None = None
+    worst_ratio = 1.0
+    for c, B, b, tol, unit, hand in blocks:
+        r = B @ alpha - b
+        miss = math.sqrt(float(r.dot(r)))  # np.linalg.norm's own arithmetic for a vector
+        ratio = miss / max(tol, 1e-300)
+        if ratio <= worst_ratio:
+            continue
+        sb = np.linalg.svd(B, compute_uv=False)
+        rank = int(np.sum(sb > SPAN_RTOL * top))  # the condition's own directions, on the stack's scale
+        n = N if c.n < 0 else c.n
+        t = float(theta.t[n])
+        moving_end = c.quantity == "v" and n == N and bool(np.any(np.asarray(c.target)))
+        worst_ratio = ratio
+        worst = SpanGap(i, c.name(), t, miss, tol, unit, moving_end, 0 < n < N, rank, B.shape[0],
+                        _words(c, t, T, hand), making, int(np.sum(keep)))
+    return worst
 
 
 def check_span(synergies: Any, tasks: Sequence[Task], tolerance: Tolerance = DEFAULT_TOLERANCE) -> list[SpanGap | None]:
