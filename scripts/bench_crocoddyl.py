@@ -136,14 +136,15 @@ def crocoddyl_python(override: str | None, build: bool = True) -> tuple[Path | N
     return python, f"{want} in {where} (built in {time.perf_counter() - t0:.0f} s)"
 
 
-def run_reference(python: Path, n_targets: int, knots: int, repeats: int, threads: tuple[str, ...] = ("1", "2")
-                  ) -> dict[str, Any]:
-    """One run of scripts/crocoddyl_reference.py (hand problem): its per-target rows for ``knots``; each thread
-    count in ``threads`` is timed and the faster kept per target."""
+def run_reference(python: Path, n_targets: int, knots: int, repeats: int, threads: tuple[str, ...] = ("1", "2"),
+                  robot: str = "ur5") -> dict[str, Any]:
+    """One run of scripts/crocoddyl_reference.py (hand problem on ``robot``): its per-target rows for ``knots``;
+    each thread count in ``threads`` is timed and the faster kept per target."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "crocoddyl.json"
-        cmd = [str(python), str(REFERENCE), "--problem", "hand", "--targets", str(n_targets), "--seed", str(SEED),
-               "--knots", str(knots), "--repeats", str(repeats), "--threads", *threads, "--json", str(out)]
+        cmd = [str(python), str(REFERENCE), "--problem", "hand", "--robot", robot, "--targets", str(n_targets),
+               "--seed", str(SEED), "--knots", str(knots), "--repeats", str(repeats), "--threads", *threads,
+               "--json", str(out)]
         proc = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, timeout=3600)
         if proc.returncode != 0:
             raise RuntimeError(f"scripts/crocoddyl_reference.py exited {proc.returncode}: {proc.stderr[-600:]}")
@@ -151,6 +152,22 @@ def run_reference(python: Path, n_targets: int, knots: int, repeats: int, thread
     block = doc["problems"]["hand"]["knots"][str(knots)]
     block["environment"] = doc["environment"]
     return dict(block)
+
+
+def crocoddyl_hand_median(args: Any, arm: str, n_targets: int, repeats: int) -> tuple[float | None, str]:
+    """Crocoddyl FDDP's median wall time [s] over the ``n_targets`` hand reaches of ``arm`` it lands (on its
+    rollout and on the replay), on :data:`KNOTS` knots, 1 and 2 threads; or None and why not. Uses the
+    environment section [7] builds (never builds one itself)."""
+    if args.no_crocoddyl:
+        return None, "skipped (--no-crocoddyl)"
+    python, how = crocoddyl_python(args.crocoddyl_env, build=False)
+    if python is None:
+        return None, how
+    rows = run_reference(python, n_targets, KNOTS, repeats, robot=arm)["targets"]
+    landed = [r["seconds"] for r in rows if r["landed"] and r["replay_landed"]]
+    if not landed:
+        return None, f"FDDP landed none of the {len(rows)} {arm} hand reaches"
+    return float(np.median(landed)), f"FDDP on {KNOTS} knots, {len(landed)} of {len(rows)} {arm} reaches landed"
 
 
 def merge_runs(a: dict[str, Any], b: dict[str, Any]) -> list[dict[str, Any]]:
@@ -201,7 +218,9 @@ def replay_landing(syn: sp.SynergySet, sols: list[Any], goals: NDArray[np.float6
     return float(err.max()), float(speed.max())
 
 
-def synthesize_ur5(robot: sp.Robot, n_steps: int, n_signals: int, grid: int) -> tuple[sp.SynergySet, float]:
+def synthesize_best(robot: sp.Robot, n_steps: int, n_signals: int, grid: int) -> tuple[sp.SynergySet, float]:
+    """The set of this comparison on ``robot`` (minimum-jerk x ``n_signals`` on ``n_steps`` steps, a ``grid``-target
+    development to 1e-3 with at most 40 synergies, method best, no held-out report) and its wall time [s]."""
     from synergy_pin.synthesis import synthesize_with
 
     t0 = time.perf_counter()
@@ -289,7 +308,7 @@ def bench_crocoddyl(args: Any, timing: Any, rep: Any, figure: Callable[..., Any]
     sets = {}
     for n_steps in ((KNOTS,) if quick else (KNOTS, FINE)):
         say(f"    synthesizing the ur5 set on {n_steps} steps (minimum-jerk x {n_sig}, grid {grid}, method best)")
-        sets[n_steps], t_syn = synthesize_ur5(robot, n_steps, n_sig, grid)
+        sets[n_steps], t_syn = synthesize_best(robot, n_steps, n_sig, grid)
         say(f"      {sets[n_steps].n_synergies} synergies in {t_syn:.1f} s")
         rep.raw_seconds[f"synthesis_ur5_{n_steps}_steps"] = t_syn
 

@@ -901,31 +901,44 @@ def bench_payback(sz: Sizes, args: argparse.Namespace, timing: Timing, rep: Repo
                   arms: Sequence[str] = ("ur5", "panda")) -> None:
     """After how many reaches the synthesis of a set pays for itself against Crocoddyl.
 
-    On each arm: the wall time of ``synthesize_with(robot, "best")`` (minimum-jerk
-    exploration, the default development and held-out report; the minimum of two
-    runs), the median over hand targets 8-20 cm away of our refined reach that
+    On each arm: the wall time of ``synthesize_with(robot, "best")`` (90 minimum-jerk
+    signals on the 100 steps of Crocoddyl's 100 knots, a 300-target development to
+    1e-3 with at most 40 synergies, no held-out report, as section [7]; the minimum
+    of two runs), the median over hand targets 8-20 cm away of our refined reach that
     lands (``solve(ee_target, refine=True)``, within ``LAND_M`` at most
-    ``SPEED_M_S``), and Crocoddyl FDDP's median landed reach to the same kind of
-    targets: from this run's Crocoddyl section when it left one
-    (``rep.raw_seconds[CROC_REACH_KEY]``), else from ``--crocoddyl-seconds``.
+    ``SPEED_M_S``), and Crocoddyl FDDP's median landed reach to the same targets
+    on 100 knots: from this run's Crocoddyl section on ur5
+    (``rep.raw_seconds[CROC_REACH_KEY]``), timed here on another arm (a full run,
+    where section [7] has Crocoddyl's environment), else from ``--crocoddyl-seconds``.
     The set pays for itself after ``N = synthesis_time / (croc_reach_time −
     our_reach_time)`` reaches (never, when our reach is not the cheaper).
     """
     from synergy_pin.synthesis import DevelopmentSettings, Exploration
 
+    from bench_crocoddyl import KNOTS, crocoddyl_hand_median
+
     quick = sz.n_steps < 1000
     n_reach = 3 if quick else 10
-    say(f"[8] synthesis payback: synthesis time / (Crocoddyl's landed hand reach - ours), on {', '.join(arms)}")
-    explore = Exploration("minimum-jerk", 20 if quick else 90, DURATION, sz.n_steps)
-    develop_with = DevelopmentSettings(grid_size=sz.grid, max_synergies=sz.max_synergies)
+    say(f"[8] synthesis payback: synthesis time / (Crocoddyl's landed hand reach - ours), on {', '.join(arms)}; "
+        f"sets on {KNOTS} steps, as Crocoddyl's {KNOTS} knots")
+    # The sets of section [7]'s like-for-like comparison: minimum-jerk signals on Crocoddyl's grid.
+    explore = Exploration("minimum-jerk", 20 if quick else 90, DURATION, KNOTS)
+    develop_with = DevelopmentSettings(1e-3, 40, grid_size=36 if quick else 300)
     for arm in arms:
         robot = Robot.load(arm, n_threads=args.threads)
-        synth, res = timed_synthesis(robot, explore, develop_with, 1 if quick else 2)
+        key = CROC_REACH_KEY.format(arm=arm)
+        if arm != "ur5" and not quick and key not in rep.raw_seconds and arm not in args.crocoddyl_seconds:
+            # Section [7] times Crocoddyl on ur5; another arm's hand reaches are timed here, on the same targets.
+            croc_s, how = crocoddyl_hand_median(args, arm, n_reach, 2)
+            say(f"    {arm}: Crocoddyl: {how}" + ("" if croc_s is None else f", median {fmt_time(croc_s)}"))
+            if croc_s is not None:
+                rep.raw_seconds[key] = croc_s
+        synth, res = timed_synthesis(robot, explore, develop_with, 1 if quick else 2, held_out=0)
         syn = res.synergies
         stages = ", ".join(f"{k} {v:.1f} s" for k, v in res.seconds.items() if k != "total")
         say(f"    {arm}: synthesis {fmt_time(synth)} ({stages}; {syn.n_synergies} synergies)")
         rep.add(Figure(f"synthesis_{arm}", f"synthesis of the {arm} set (best method)", synth, "s", fmt_time(synth),
-                       note=f"{syn.n_synergies} synergies, {explore.n_signals} minimum-jerk signals"))
+                       note=f"{syn.n_synergies} synergies, {explore.n_signals} minimum-jerk signals on {KNOTS} steps"))
         times, lands = refined_reaches(syn, n_reach, timing, f"payback_{arm}")
         landed = [t for t, ok in zip(times, lands) if ok]
         ours = float(np.median(landed or times))

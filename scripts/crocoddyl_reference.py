@@ -9,7 +9,8 @@ pin 4.1.0 frame residuals segfault, see docs/install.md)::
     /tmp/croc/bin/python scripts/crocoddyl_reference.py --json results/crocoddyl.json
 
 The problems, on synergy-pin's ur5 (``Robot.load("ur5")``: its model, its model
-card's "ready" posture q0 and its hand frame), in T = 1 s on ``--knots`` N knots
+card's "ready" posture q0 and its hand frame; ``--robot NAME`` for another arm, the
+hand problem only), in T = 1 s on ``--knots`` N knots
 (default 100, dt = 10 ms; several values run one after the other), RK4
 integration of ABA (``IntegratedActionModelRK``, the integrator synergy-pin
 simulates with; ``--integrator euler`` for ``IntegratedActionModelEuler``),
@@ -92,6 +93,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--problem", choices=["hand", "joint", "both"], default="both")
+    p.add_argument("--robot", default=ROBOT, help=f"the arm, as synergy-pin's Robot.load names it (default {ROBOT}; "
+                   "the joint problem is ur5's)")
     p.add_argument("--targets", type=int, default=10, help="hand targets (default 10, as scripts/benchmark.py)")
     p.add_argument("--seed", type=int, default=1000, help="seed of the hand targets (default 1000, as the benchmark)")
     p.add_argument("--repeats", type=int, default=3,
@@ -110,6 +113,9 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--targets, --repeats and --max-iter must be >= 1")
     if min(args.knots) < 2 or min(args.threads) < 1:
         p.error("--knots must be >= 2 and --threads >= 1")
+    if args.problem != "hand" and args.robot != ROBOT:
+        p.error(f"the joint problem is {ROBOT}'s (its displacement DQ has {ROBOT}'s joints); on {args.robot} "
+                "use --problem hand")
     try:
         import crocoddyl
         import pinocchio as pin
@@ -127,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # example-robot-data's deprecation notices
-        robot = sp.Robot.load(ROBOT)
+        robot = sp.Robot.load(args.robot)
     model, frame = robot.model, robot.ee_frame_id
     data = model.createData()
     q0, nv = np.asarray(robot.q0, dtype=float), model.nv
@@ -226,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
                         "synergy_pin": sp.__version__, "python": platform.python_version(),
                         "machine": platform.machine(), "cpus": os.cpu_count(),
                         "load_average_start": [round(x, 2) for x in os.getloadavg()]},
-        "settings": {"robot": ROBOT, "end_effector": robot.end_effector, "q0_rad": q0.tolist(), "duration_s": T,
+        "settings": {"robot": args.robot, "end_effector": robot.end_effector, "q0_rad": q0.tolist(), "duration_s": T,
                      "knots": args.knots, "integrator": f"{args.integrator} of ABA, controls held over each knot",
                      "solver": "FDDP", "max_iter": args.max_iter, "repeats": args.repeats,
                      "threads_tried": args.threads,
@@ -241,7 +247,7 @@ def main(argv: list[str] | None = None) -> int:
         targets, _ = reach_targets(robot, args.targets, seed=args.seed)
         p_start, _ = hand_state(x0)
         for N in args.knots:
-            log(f"crocoddyl {crocoddyl.__version__} (pin {pin.__version__}): {len(targets)} hand reaches on {ROBOT}, "
+            log(f"crocoddyl {crocoddyl.__version__} (pin {pin.__version__}): {len(targets)} hand reaches on {args.robot}, "
                 f"N = {N} {args.integrator} knots, {args.repeats} repeats, threads {args.threads}")
             rows = []
             for i, target in enumerate(targets, 1):

@@ -183,3 +183,12 @@ def test_crocoddyl_reference_without_crocoddyl_says_what_to_install() -> None:
                           timeout=60, check=False)
     assert proc.returncode == 2 and proc.stdout == ""
     assert "pip install -e '.[crocoddyl]'" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_crocoddyl_reference_takes_another_arm_for_the_hand_problem_only() -> None:
+    """``--robot`` names the arm of the hand reaches; the joint reach's displacement is ur5's, so asking for
+    it on another arm is refused before any work, in one line, saying what to ask instead."""
+    proc = subprocess.run([sys.executable, str(SCRIPTS / "crocoddyl_reference.py"), "--robot", "panda"],
+                          capture_output=True, text=True, timeout=60, check=False)
+    assert proc.returncode == 2 and proc.stdout == "" and "Traceback" not in proc.stderr
+    assert "use --problem hand" in proc.stderr
