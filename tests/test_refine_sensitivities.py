@@ -132,6 +132,49 @@ def test_refinement_falls_back_to_finite_differences_where_the_model_is_stiff(
     assert sum(rows) >= len(refined) * small.n_synergies  # measured by finite differences instead
 
 
+def _rho_max(robot: sp.Robot, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> float:
+    """The largest bound on the linearised dynamics' spectral radius along paths (M, N+1, nv), as coarse_sensitivities
+    takes it, over every sample."""
+    from synergy_pin.control.linearization import aba_jacobians
+
+    Aq, Av, _ = aba_jacobians(robot, q, v, u, np.arange(q.shape[1]))
+    return float(np.max(np.sqrt(np.abs(Aq).sum(axis=-1).max(axis=-1)) + np.abs(Av).sum(axis=-1).max(axis=-1)))
+
+
+def test_a_reach_too_fast_for_the_default_knots_takes_a_finer_grid_not_finite_differences(
+    small: sp.SynergySet, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A reach whose model is flagged stiff on the default knots (as panda's light wrist is) is modelled on the
+    first finer grid that resolves it, with no simulation spent measuring its Jacobian; the model there agrees
+    with finite differences. Here STIFF is lowered until the default knots are 2.5 times too coarse."""
+    robot, phi = small.robot, small.phi
+    targets = workspace_grid(robot, 49).q[::6][1:4]
+    opened = small.solve_many(q_targets=targets, verify=True)
+    q = np.concatenate([o.forward.q for o in opened])  # each forward is one signal: (1, N+1, nv)
+    v = np.concatenate([o.forward.v for o in opened])
+    u = np.stack([o.torques_applied for o in opened])
+    H = small.duration / sens.KNOTS
+    monkeypatch.setattr(sens, "STIFF", H * _rho_max(robot, q, v, u) / 2.5)
+    grids: list[int] = []
+    real = sens.coarse_sensitivities
+
+    def recording(*args: object, **kwargs: object) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        grids.append(len(args[-1]))  # type: ignore[arg-type]
+        return real(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(sens, "coarse_sensitivities", recording)
+    models = sens.model_sensitivities(robot, phi, q, v, u, small.duration, 100)
+    assert all(m is not None for m in models) and grids[0] == sens.KNOTS + 1 and max(grids) > sens.KNOTS + 1, grids
+    for o, m in zip(opened, models):
+        assert m is not None
+        Sq_fd, _ = _fd(robot, phi, o.beta, o.torques_applied - combine(o.beta[None], phi)[0], small.duration)
+        assert np.max(np.abs(m[0] - Sq_fd)) < 2e-2 * np.max(np.abs(Sq_fd))
+    rows = _counting(monkeypatch)
+    refined = small.solve_many(q_targets=targets, refine=True)
+    assert all(r.err_forward_ee < 1e-6 for r in refined)
+    assert sum(rows) == sum(r.iterations for r in refined), rows  # every simulation is a step's: none measures
+
+
 def test_refinement_falls_back_when_a_modelled_step_fails(small: sp.SynergySet, monkeypatch: pytest.MonkeyPatch) -> None:
     """A wrong model (here: sensitivities scaled by -1) cannot stop a reach from landing: its failed step sends the
     reach to finite differences, and the best iterate is kept."""
@@ -141,7 +184,7 @@ def test_refinement_falls_back_when_a_modelled_step_fails(small: sp.SynergySet, 
         Sq, Sv, ok = real(*args, **kwargs)  # type: ignore[arg-type]
         return -Sq, -Sv, ok
 
-    monkeypatch.setattr(refine_module, "coarse_sensitivities", wrong)
+    monkeypatch.setattr(sens, "coarse_sensitivities", wrong)
     targets = workspace_grid(small.robot, 49).q[::6][1:4]
     opened = small.solve_many(q_targets=targets, verify=True)
     refined = small.solve_many(q_targets=targets, refine=True)

@@ -16,6 +16,8 @@ from .operators import _mass_matrices, mass_matrix
 
 __all__ = ["damping_rate", "damping_rate_bound", "RATE_SAMPLES"]
 
+#: Postures whose :func:`damping_rate` is kept per robot (the sets' start postures, mostly).
+RATE_CACHE = 16
 #: Quasi-random postures (besides the box centre and corners) :func:`damping_rate_bound` samples.
 RATE_SAMPLES = 256
 
@@ -30,8 +32,18 @@ def damping_rate(robot: Robot, q: NDArray[np.float64]) -> float:
         return 0.0
     import scipy.linalg
 
-    M = mass_matrix(robot, q)
-    return float(np.max(scipy.linalg.eigh(np.diag(robot.damping), M, eigvals_only=True)))
+    # Every simulation and refinement of a set asks at its q0 (a mass matrix and a generalised eigenproblem,
+    # ~0.3 ms on panda, more than a simulation): kept per robot for the last few postures, bit for bit.
+    key = np.ascontiguousarray(q, dtype=np.float64).tobytes()
+    rates = _engine(robot).rates
+    rate = rates.get(key)
+    if rate is None:
+        M = mass_matrix(robot, q)
+        rate = float(np.max(scipy.linalg.eigh(np.diag(robot.damping), M, eigvals_only=True)))
+        if len(rates) >= RATE_CACHE:
+            rates.clear()  # a fresh start rather than an eviction order another thread could disturb
+        rates[key] = rate
+    return rate
 
 
 def damping_rate_bound(robot: Robot) -> float:

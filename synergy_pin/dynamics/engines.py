@@ -70,6 +70,7 @@ class _Engine:
         self.calls = _CallThreads(robot.n_threads)
         self.data = robot.model.createData()
         self.rate_bound: float | None = None  # damping_rate_bound, computed on first use
+        self.rates: dict[bytes, float] = {}  # damping_rate by posture (its bytes), for the last few postures
 
 
 _ENGINES: "weakref.WeakKeyDictionary[Robot, _Engine]" = weakref.WeakKeyDictionary()

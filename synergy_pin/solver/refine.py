@@ -53,7 +53,7 @@ from ..trajectory import Trajectory, midpoint_samples
 from .constraints import ActiveLimits
 from .kernels import combine
 from .landing import Landing
-from .sensitivities import coarse_sensitivities, interpolate_knots, knot_grid
+from .sensitivities import model_sensitivities
 
 __all__ = ["Refinement", "refine", "variational_sensitivities", "DEFAULT_TOL", "SENSITIVITIES", "check_sensitivities"]
 
@@ -148,7 +148,6 @@ def refine(
     # and whether its current one did (unchanged since).
     model_ok = np.full(M, sensitivities == "variational" and integration_method(robot, q0, duration, N) == "rk4")
     from_model = np.zeros(M, dtype=bool)
-    knots = knot_grid(N)
     excess: dict[int, Any] = {}  # each reach's current path's excess over its limits (limits.path_excess)
     for _ in range(max_iter):
         active = np.flatnonzero(rn > tol)
@@ -158,13 +157,13 @@ def refine(
         mod_idx = jac_idx[model_ok[jac_idx]]
         if mod_idx.size:
             # The linear model along each reach's simulated path: no simulation.
-            Sqk, Svk, usable = coarse_sensitivities(robot, phi, traj_q[mod_idx], traj_v[mod_idx],
-                                                    actuation(beta[mod_idx], mod_idx), duration, knots)
-            for row, i in enumerate(mod_idx):
-                if not usable[row]:
+            models = model_sensitivities(robot, phi, traj_q[mod_idx], traj_v[mod_idx],
+                                         actuation(beta[mod_idx], mod_idx), duration, N)
+            for i, model in zip(mod_idx, models):
+                if model is None:
                     model_ok[i] = False
                     continue
-                Sq, Sv = interpolate_knots(np.stack([Sqk[row], Svk[row]], axis=1), knots, N).transpose(1, 0, 2, 3)
+                Sq, Sv = model
                 S_cache[int(i)] = (_model_jacobian(robot, targets, int(i), traj_q[i], traj_v[i], r[i], Sq, Sv, duration), Sq, Sv)
                 need_jac[i], fresh[i], from_model[i] = False, False, True
         # One batched simulation: for every active reach whose Jacobian is stale (and not modelled),

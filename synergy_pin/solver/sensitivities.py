@@ -24,9 +24,12 @@ simulations: on ur5 with 17 synergies 0.7 ms instead of 1.7 ms per reach at
 N = 100 steps and instead of 16 ms at N = 1000 (compiled engine).
 
 Where the linear model is stiff on the coarse grid (``H ρ > STIFF``, ρ a bound
-on the spectral radius of the linearised dynamics and H the knot spacing: strong
-joint damping on light links, fast motions), :func:`coarse_sensitivities` says
-so per reach and refinement measures those by finite differences.
+on the spectral radius of the linearised dynamics and H the knot spacing: light
+wrist links, strong joint damping on light links, fast motions),
+:func:`coarse_sensitivities` says so per reach; :func:`model_sensitivities`
+then tries grids twice and four times as fine, down to every sample (panda's
+light wrist needs knots every 20 ms: ρ ≈ 17 /s by the bound, 7 /s in fact), and
+refinement measures by finite differences only the reaches no grid resolves.
 
 The kernel repeats what :func:`synergy_pin.control.linearize` does (one
 ``computeABADerivatives`` per sample) because the solver sits below the control
@@ -45,7 +48,7 @@ from ..control.linearization import aba_jacobians
 from ..robot import Robot
 from ..trajectory import midpoint_samples
 
-__all__ = ["KNOTS", "STIFF", "knot_grid", "coarse_sensitivities", "interpolate_knots"]
+__all__ = ["KNOTS", "STIFF", "knot_grid", "coarse_sensitivities", "model_sensitivities", "interpolate_knots"]
 
 #: Knot intervals over the reach (knots every T/KNOTS; fewer when the reach has fewer steps).
 KNOTS = 20
@@ -145,6 +148,39 @@ def coarse_sensitivities(
         np.matmul(T[:, j], S[:, j], out=nxt)
         nxt += G[:, j]
     return S[:, :, :nv], S[:, :, nv:], ok
+
+
+def model_sensitivities(
+    robot: Robot,
+    phi: NDArray[np.float64],
+    q: NDArray[np.float64],
+    v: NDArray[np.float64],
+    u: NDArray[np.float64],
+    duration: float,
+    n_steps: int,
+) -> list[tuple[NDArray[np.float64], NDArray[np.float64]] | None]:
+    """Each of M reaches' ``Sq``, ``Sv`` (N+1, nv, K) at every sample, from the variational equations on the
+    coarsest knot grid its model is usable on; ``None`` where none is (refinement then measures them).
+
+    The grids are :data:`KNOTS` intervals, then twice and four times as many, down to every sample: a reach
+    whose arm is faster than the default knots resolve (H·ρ > :data:`STIFF`, e.g. light wrist links) takes
+    the first grid that resolves it, still far cheaper than K simulations of the reach. Arguments as
+    :func:`coarse_sensitivities` (``n_steps``: N).
+    """
+    out: list[tuple[NDArray[np.float64], NDArray[np.float64]] | None] = [None] * q.shape[0]
+    todo = np.arange(q.shape[0])
+    count = KNOTS
+    while todo.size:
+        knots = knot_grid(n_steps, count)
+        Sqk, Svk, ok = coarse_sensitivities(robot, phi, q[todo], v[todo], u[todo], duration, knots)
+        for row in np.flatnonzero(ok):
+            Sq, Sv = interpolate_knots(np.stack([Sqk[row], Svk[row]], axis=1), knots, n_steps).transpose(1, 0, 2, 3)
+            out[int(todo[row])] = (Sq, Sv)
+        todo = todo[~ok]
+        if knots.shape[0] == n_steps + 1:
+            break  # every sample is a knot: no finer grid
+        count *= 2
+    return out
 
 
 def interpolate_knots(S: NDArray[np.float64], knots: NDArray[np.intp], n_steps: int) -> NDArray[np.float64]:
