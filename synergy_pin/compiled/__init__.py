@@ -21,8 +21,10 @@ library's generated RNEA plus damping, behind
 :func:`synergy_pin.dynamics.inverse_dynamics`), the hand's kinematics
 (:func:`hand_runner`, :mod:`.hand`) and the forward dynamics' Jacobians
 (:func:`derivatives_runner`, :mod:`.derivatives`: refinement's sensitivities
-and the feedback's linearisation) to the compiled code; under
-``"pinocchio"`` all three stay Pinocchio's.
+and the feedback's linearisation) to the compiled code, and refinement's
+variational equations on knots (:func:`variational_runner`,
+:mod:`.variational`); under ``"pinocchio"`` all of them stay Pinocchio's and
+numpy's.
 
 The choice, first that is set: ``simulate(..., engine=)``; :func:`pinned`
 (the paper's reproduction); ``Robot.engine``; ``$SYNERGY_PIN_ENGINE``;
@@ -63,9 +65,10 @@ if TYPE_CHECKING:
     from .codegen import Library
     from .derivatives import DerivativeLibrary
     from .hand import HandLibrary
+    from .variational import VariationalLibrary
 
 __all__ = ["ENGINES", "ENV_VAR", "requested_engine", "rk4_runner", "rnea_runner", "hand_runner", "derivatives_runner",
-           "pinned",
+           "variational_runner", "pinned",
            "pinocchio_engine", "engine_status", "casadi_installed"]
 
 ENV_VAR = "SYNERGY_PIN_ENGINE"
@@ -374,3 +377,26 @@ def derivatives_runner(robot: "Robot") -> "DerivativeLibrary | None":
         if robot not in _DER_STATES:
             _DER_STATES[robot] = _build_derivatives(robot)
         return _DER_STATES[robot]
+
+
+# ---------------------------------------------------------------------- the variational equations' kernels
+_VARIATIONAL: list["VariationalLibrary | None"] = []  # built once per process: the kernels know no robot
+
+
+def variational_runner(robot: "Robot") -> "VariationalLibrary | None":
+    """The compiled kernels of refinement's linear model (:class:`.variational.VariationalLibrary`), or ``None``:
+    use their numpy form. Chosen as the RK4 engine is (:func:`requested_engine`): ``"pinocchio"`` keeps numpy;
+    otherwise they need only a C compiler (no CasADi), and without one numpy is used, silently (the RK4
+    engine's notice says what is missing)."""
+    if requested_engine(None, robot) == "pinocchio" or not casadi_installed():
+        return None
+    with _LOCK:
+        if not _VARIATIONAL:
+            from . import codegen
+            from .variational import build_variational
+
+            try:
+                _VARIATIONAL.append(build_variational(codegen.BuildOptions.from_env()))
+            except (codegen.CompileError, OSError):
+                _VARIATIONAL.append(None)
+        return _VARIATIONAL[0]

@@ -189,7 +189,7 @@ def refine(
                 lam[i] = 1e-6 * np.trace(Jr.T @ Jr) / max(np.trace(gram), 1e-300)
             offset = None if tonic is None else tonic[i]
             cand[row] = beta[i] + _lm_step(Jr, r[i], gram, lam[i], beta[i], limits, Sq, Sv, traj_q[i], traj_v[i],
-                                           duration, offset)
+                                           duration, offset, forward0.t)
         sim = simulate(robot, actuation(cand, active), q0, duration)
         rc = targets.residual_path(robot, sim.q, sim.v, active)
         rcn = np.linalg.norm(rc, axis=1)
@@ -296,11 +296,13 @@ def _lm_step(
     v_sim: NDArray[np.float64],
     duration: float,
     tonic: NDArray[np.float64] | None = None,
+    t: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
     """δβ of one damped Gauss–Newton step, inside every limit's step rows (linearised about the simulated reach).
 
     ``Sq``, ``Sv`` (N+1, nv, K): the path's sensitivities to β; ``tonic`` (N+1, nv): the tonic
-    torque added to Φβ (the limits on the actuation apply to the sum).
+    torque added to Φβ (the limits on the actuation apply to the sum); ``t`` (N+1,) [s]: the samples' times
+    (``None``: the uniform grid over ``duration``).
     """
     P = Jr.T @ Jr + lam * gram
     q = Jr.T @ r
@@ -310,7 +312,8 @@ def _lm_step(
     R = limits.mix_stage.phi
     n1 = q_sim.shape[0]
     u = np.einsum("snk,k->sn", R, beta) + (0.0 if tonic is None else tonic)
-    rows = limits.step_rows_exceeded(StepStage(np.linspace(0.0, duration, n1), q_sim, v_sim, u, Sq, Sv, R), free)
+    t = np.linspace(0.0, duration, n1) if t is None else t
+    rows = limits.step_rows_exceeded(StepStage(t, q_sim, v_sim, u, Sq, Sv, R), free)
     if rows is None:
         return free
     res = rows.bounds.solve(P, q, None, None, free)

@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..compiled import variational_runner
 from ..control.linearization import aba_jacobians
 from ..robot import Robot
 from ..trajectory import midpoint_samples
@@ -103,7 +104,6 @@ def coarse_sensitivities(
     False where H·ρ > :data:`STIFF` on some interval (the coarse RK4 would be inaccurate there).
     """
     K, n1, nv = phi.shape
-    M = q.shape[0]
     h = duration / (n1 - 1)
     Aq, Av, Mi = aba_jacobians(robot, q, v, u, knots)
     H = np.diff(knots).astype(float) * h  # (J-1,) knot intervals [s]
@@ -111,12 +111,25 @@ def coarse_sensitivities(
     rho = np.sqrt(np.abs(Aq).sum(axis=-1).max(axis=-1)) + np.abs(Av).sum(axis=-1).max(axis=-1)  # (M, J)
     ok = np.all(np.maximum(rho[:, :-1], rho[:, 1:]) * H[None, :] <= STIFF, axis=1)
     p_knot, p_mid = _inputs(phi, knots)
-    n = 2 * nv
     L = np.concatenate([Aq, Av], axis=-1)  # (M, J, nv, 2nv): the lower block row of A = [[0, I], [∂a/∂q, ∂a/∂v]]
-    L0, L1, Lm = L[:, :-1], L[:, 1:], 0.5 * (L[:, :-1] + L[:, 1:])
     Bk = Mi @ p_knot[None]  # (M, J, nv, K): the input M⁻¹Φ at the knots
-    b0, b1 = Bk[:, :-1], Bk[:, 1:]
     bm = 0.5 * (Mi[:, :-1] + Mi[:, 1:]) @ p_mid[None]
+    lib = variational_runner(robot)
+    S = _propagate(L, Bk, bm, H) if lib is None else lib.propagate(L, Bk, bm, H, robot.n_threads)
+    return S[:, :, :nv], S[:, :, nv:], ok
+
+
+def _propagate(L: NDArray[np.float64], Bk: NDArray[np.float64], bm: NDArray[np.float64], H: NDArray[np.float64]
+               ) -> NDArray[np.float64]:
+    """S (M, J, 2nv, K) at the knots: one classical RK4 step of ``y' = A(t) y + b(t)`` per knot interval, from
+    y = 0 (numpy; :mod:`synergy_pin.compiled.variational` is the same in C). ``L`` (M, J, nv, 2nv) the lower
+    block row of A at the knots, ``Bk`` (M, J, nv, K) the input at the knots, ``bm`` (M, J-1, nv, K) at the
+    intervals' midpoints, ``H`` (J-1,) the intervals [s]."""
+    M, J, nv, _ = L.shape
+    K = Bk.shape[-1]
+    n = 2 * nv
+    L0, L1, Lm = L[:, :-1], L[:, 1:], 0.5 * (L[:, :-1] + L[:, 1:])
+    b0, b1 = Bk[:, :-1], Bk[:, 1:]
     Hc = H[None, :, None, None]
 
     def f(Lx: NDArray[np.float64], X: NDArray[np.float64], bx: NDArray[np.float64] | None) -> NDArray[np.float64]:
@@ -128,9 +141,9 @@ def coarse_sensitivities(
 
     # One classical RK4 step of y' = A(t) y + b(t) over each interval is affine, y⁺ = T y + G: its four
     # stages applied to the identity (T) and to y = 0 with the input (G), for every interval at once.
-    X0 = np.zeros((M, knots.shape[0] - 1, n, n + K))
+    X0 = np.zeros((M, J - 1, n, n + K))
     X0[..., :, :n] = np.eye(n)
-    Z = np.zeros((M, knots.shape[0] - 1, nv, n))
+    Z = np.zeros((M, J - 1, nv, n))
     bz = [np.concatenate([Z, bx], axis=-1) for bx in (bm, b1)]
     # The first stage at X0 = [I | 0] needs no product: A X0 + [0; b0] = [[0, I, 0], [∂a/∂q, ∂a/∂v, b0]].
     k1 = np.zeros(X0.shape)
@@ -142,12 +155,12 @@ def coarse_sensitivities(
     k4 = f(L1, X0 + Hc * k3, bz[1])
     TG = X0 + Hc / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     T, G = TG[..., :n], TG[..., n:]  # (M, J-1, 2nv, 2nv), (M, J-1, 2nv, K)
-    S = np.zeros((M, knots.shape[0], n, K))
-    for j in range(knots.shape[0] - 1):
+    S = np.zeros((M, J, n, K))
+    for j in range(J - 1):
         nxt = S[:, j + 1]
         np.matmul(T[:, j], S[:, j], out=nxt)
         nxt += G[:, j]
-    return S[:, :, :nv], S[:, :, nv:], ok
+    return S
 
 
 def model_sensitivities(
@@ -170,12 +183,20 @@ def model_sensitivities(
     out: list[tuple[NDArray[np.float64], NDArray[np.float64]] | None] = [None] * q.shape[0]
     todo = np.arange(q.shape[0])
     count = KNOTS
+    lib = variational_runner(robot)
     while todo.size:
         knots = knot_grid(n_steps, count)
         Sqk, Svk, ok = coarse_sensitivities(robot, phi, q[todo], v[todo], u[todo], duration, knots)
-        for row in np.flatnonzero(ok):
-            Sq, Sv = interpolate_knots(np.stack([Sqk[row], Svk[row]], axis=1), knots, n_steps).transpose(1, 0, 2, 3)
-            out[int(todo[row])] = (Sq, Sv)
+        rows = np.flatnonzero(ok)
+        if lib is not None and rows.size:
+            j, w, _ = _weights(knots, n_steps)
+            Sq_all, Sv_all = lib.interpolate(np.concatenate([Sqk[rows], Svk[rows]], axis=2), j, w, robot.n_threads)
+            for k, row in enumerate(rows):
+                out[int(todo[row])] = (Sq_all[k], Sv_all[k])
+        else:
+            for row in rows:
+                Sq, Sv = interpolate_knots(np.stack([Sqk[row], Svk[row]], axis=1), knots, n_steps).transpose(1, 0, 2, 3)
+                out[int(todo[row])] = (Sq, Sv)
         todo = todo[~ok]
         if knots.shape[0] == n_steps + 1:
             break  # every sample is a knot: no finer grid
