@@ -139,6 +139,11 @@ class Limit(ABC):
         accepts no step that increases it. Limits held exactly by their rows on β return 0."""
         return 0.0
 
+    def path_excess_many(self, q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(M,) :meth:`path_excess` of M paths ``q``, ``v`` (M, N+1, nv), each the number it gives (the default
+        asks it path by path; a limit may do all at once)."""
+        return np.array([self.path_excess(q[m], v[m]) for m in range(q.shape[0])], dtype=float)
+
     # ------------------------------------------------------------- checking results
     @abstractmethod
     def violations(self, t: NDArray[np.float64], q: NDArray[np.float64], v: NDArray[np.float64], u: NDArray[np.float64]) -> list[LimitViolation]:

@@ -142,6 +142,10 @@ class JointLimits(Limit):
         with np.errstate(invalid="ignore"):
             return float(max(0.0, np.max(self.lower - q), np.max(q - self.upper)))
 
+    def path_excess_many(self, q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+        with np.errstate(invalid="ignore"):
+            return _python_max(np.max(self.lower - q, axis=(1, 2)), np.max(q - self.upper, axis=(1, 2)))
+
     def violations(self, t: NDArray[np.float64], q: NDArray[np.float64], v: NDArray[np.float64], u: NDArray[np.float64]) -> list[LimitViolation]:
         return worst_per_joint(self.kind, "rad", self._name, t, q, self.lower, self.upper, LIMIT_TOLERANCE)
 
@@ -152,3 +156,12 @@ class JointLimits(Limit):
 
 
 LIMITS.register("joint", lambda robot: robot.joint_limits)
+
+
+def _python_max(*parts: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Elementwise ``max(0.0, *parts)`` with Python's ``max`` semantics: a NaN never wins a comparison, so
+    each path gets the number :meth:`path_excess` gives it."""
+    out = np.zeros(parts[0].shape)
+    for p in parts:
+        out = np.where(p > out, p, out)
+    return out

@@ -77,6 +77,11 @@ class JointVelocityLimits(Limit):
         with np.errstate(invalid="ignore"):
             return float(max(0.0, np.max(np.abs(v) - self.velocity)))
 
+    def path_excess_many(self, q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+        with np.errstate(invalid="ignore"):
+            worst = np.max(np.abs(v) - self.velocity, axis=(1, 2))
+        return np.where(worst > 0.0, worst, 0.0)  # max(0.0, worst): a NaN never wins, as in path_excess
+
     def violations(self, t: NDArray[np.float64], q: NDArray[np.float64], v: NDArray[np.float64], u: NDArray[np.float64]) -> list[LimitViolation]:
         tol = VELOCITY_RTOL * np.where(np.isfinite(self.velocity), self.velocity, 0.0)
         return worst_per_joint(self.kind, "rad/s", self._name, t, v, -self.velocity, self.velocity, tol)

@@ -148,6 +148,11 @@ class ActiveLimits:
         """How far a path (N+1, nv) goes beyond each limit (0 inside)."""
         return tuple(lim.path_excess(q, v) for lim in self.limits)
 
+    def path_excess_many(self, q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(M, L) :meth:`path_excess` of M paths (M, N+1, nv), one column per limit (each limit all at once)."""
+        return np.stack([lim.path_excess_many(q, v) for lim in self.limits], axis=1) if self.limits \
+            else np.zeros((q.shape[0], 0))
+
     # ------------------------------------------------------------------ results
     def violations(self, t: NDArray[np.float64], q: NDArray[np.float64], v: NDArray[np.float64], u: NDArray[np.float64]) -> list[LimitViolation]:
         """Where one result (path ``q``, ``v``, actuation ``u``, each (N+1, nv)) leaves any limit."""

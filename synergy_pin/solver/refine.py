@@ -148,7 +148,7 @@ def refine(
     # and whether its current one did (unchanged since).
     model_ok = np.full(M, sensitivities == "variational" and integration_method(robot, q0, duration, N) == "rk4")
     from_model = np.zeros(M, dtype=bool)
-    excess: dict[int, Any] = {}  # each reach's current path's excess over its limits (limits.path_excess)
+    excess: dict[int, Any] = {}  # each reach's current path's excess over each limit (L,) (limits.path_excess)
     for _ in range(max_iter):
         active = np.flatnonzero(rn > tol)
         if active.size == 0:
@@ -193,12 +193,17 @@ def refine(
         sim = simulate(robot, actuation(cand, active), q0, duration)
         rc = targets.residual_path(robot, sim.q, sim.v, active)
         rcn = np.linalg.norm(rc, axis=1)
+        # How far each candidate's path, and each reach's current path when first needed, go beyond each limit.
+        cand_excesses = None if limits is None else limits.path_excess_many(sim.q, sim.v)  # (A, L)
+        first = [int(i) for i in active if int(i) not in excess] if limits is not None else []
+        if first:
+            assert limits is not None
+            for i, e in zip(first, limits.path_excess_many(traj_q[first], traj_v[first])):
+                excess[i] = e
         for row, i in enumerate(active):
             iters[i] += 1
-            cand_excess = None if limits is None else limits.path_excess(sim.q[row], sim.v[row])
-            if limits is not None and int(i) not in excess:
-                excess[int(i)] = limits.path_excess(traj_q[i], traj_v[i])
-            ok_limits = cand_excess is None or all(new <= old + 1e-12 for new, old in zip(cand_excess, excess[int(i)]))
+            cand_excess = None if cand_excesses is None else cand_excesses[row]
+            ok_limits = cand_excess is None or bool(np.all(cand_excess <= excess[int(i)] + 1e-12))
             if from_model[i] and not (rcn[row] <= MODEL_RATIO * rn[i]):
                 model_ok[i] = False  # the linear model is too coarse for this reach: finite differences from now on
             if rcn[row] < rn[i] and ok_limits:
