@@ -106,4 +106,4 @@ def test_refinement_agrees_with_and_without_the_kernels(monkeypatch: pytest.Monk
     slow = full.solve_many(ee_targets=targets, refine=True)
     for a, b in zip(fast, slow):
         assert a.landed and b.landed and a.iterations == b.iterations
-        np.testing.assert_allclose(a.beta, b.beta, rtol=0, atol=1e-6 * float(np.max(np.abs(b.beta))))
+        np.testing.assert_allclose(a.beta, b.beta, rtol=0, atol=1e-4 * float(np.max(np.abs(b.beta))))  # to the 1 µm it stops at
