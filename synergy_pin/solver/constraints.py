@@ -129,19 +129,16 @@ class ActiveLimits:
         stacks them (a copy of every row of every limit).
         """
         parts = [(lim, lim.step_rows(stage)) for lim in self.limits]
-        exceeded = False
-        for _, b in parts:
-            if b is None:
-                continue
-            val = b.values(x)  # (S, n): R x + c
+        values = [(b, b.values(x)) for _, b in parts if b is not None]  # (S, n): R x + c
+        # val − hi > 0 exactly when val > hi (and lo − val > 0 when val < lo); ±inf bounds never bind, and a
+        # NaN exceeds nothing.
+        if not any(bool(np.any(val > b.hi) or np.any(val < b.lo)) for b, val in values):
+            return None
+        for b, val in values:
             if np.isnan(val).any():
                 bounded = np.isfinite(np.broadcast_to(b.hi, val.shape)) | np.isfinite(np.broadcast_to(b.lo, val.shape))
                 if np.any(np.isnan(val) & bounded):
                     return None  # as the stacked worst(): a NaN on a bounded row reports no violation
-            # val − hi > 0 exactly when val > hi (and lo − val > 0 when val < lo); ±inf bounds never bind.
-            exceeded = exceeded or bool(np.any(val > b.hi) or np.any(val < b.lo))
-        if not exceeded:
-            return None
         return LimitRows.stack(parts)
 
     def path_excess(self, q: NDArray[np.float64], v: NDArray[np.float64]) -> tuple[float, ...]:
