@@ -70,6 +70,37 @@ class Landing:
             cols.append(r)
         return np.concatenate(cols, axis=1)
 
+    def jacobian_each(self, robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64],
+                      models: list[tuple[NDArray[np.float64], NDArray[np.float64]]], idx: NDArray[np.intp]
+                      ) -> NDArray[np.float64] | None:
+        """Jr (B, w, K) of B paths ``q``, ``v`` (B, N+1, nv), path k of task ``idx[k]`` with sensitivities
+        ``models[k]`` = (Sq, Sv), each (N+1, nv, K): each condition's own derivative
+        (:meth:`~synergy_pin.tasks.Condition.residual_jacobian_each`), column by column, in one call per
+        condition. ``None`` where a condition has none, or is not local at one sample for all the tasks."""
+        if idx.size == 0:
+            return None
+        conds = [self.conditions[int(i)] for i in idx]
+        width = len(conds[0])
+        if any(len(c) != width for c in conds):
+            return None
+        n_steps = q.shape[1] - 1
+        blocks = []
+        for j in range(width):
+            col = [c[j] for c in conds]
+            kind = type(col[0])
+            n = col[0].n
+            if ("residual_jacobian_each" not in kind.__dict__ or not kind.local or "local" not in kind.__dict__
+                    or any(type(c) is not kind or c.n != n for c in col)):
+                return None
+            s = n_steps if n < 0 else n
+            Sq = np.stack([m[0][s] for m in models])  # (B, nv, K)
+            Sv = np.stack([m[1][s] for m in models])
+            J = kind.residual_jacobian_each(col, robot, q[:, s], v[:, s], Sq, Sv, self.q_end[idx])
+            if J is None:
+                return None
+            blocks.append(J)
+        return np.concatenate(blocks, axis=1)
+
     def residual_path(self, robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64], idx: NDArray[np.intp]) -> NDArray[np.float64]:
         """Residuals (len(idx), w) of simulated paths ``q``, ``v`` (len(idx), N+1, nv); path k belongs to task ``idx[k]``."""
         idx = np.asarray(idx, dtype=np.intp)

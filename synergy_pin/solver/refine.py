@@ -159,13 +159,18 @@ def refine(
             # The linear model along each reach's simulated path: no simulation.
             models = model_sensitivities(robot, phi, traj_q[mod_idx], traj_v[mod_idx],
                                          actuation(beta[mod_idx], mod_idx), duration, N)
-            for i, model in zip(mod_idx, models):
-                if model is None:
-                    model_ok[i] = False
-                    continue
-                Sq, Sv = model
-                S_cache[int(i)] = (_model_jacobian(robot, targets, int(i), traj_q[i], traj_v[i], r[i], Sq, Sv, duration), Sq, Sv)
-                need_jac[i], fresh[i], from_model[i] = False, False, True
+            usable = [(int(a), mod) for a, mod in zip(mod_idx, models) if mod is not None]
+            model_ok[[int(a) for a, mod in zip(mod_idx, models) if mod is None]] = False
+            # The residual's Jacobian: from the conditions' own derivatives where they have them (all reaches at
+            # once), else differenced along the sensitivities reach by reach.
+            rows = np.array([a for a, _ in usable], dtype=np.intp)
+            Jd = targets.jacobian_each(robot, traj_q[rows], traj_v[rows], [mod for _, mod in usable], rows) \
+                if usable else None
+            for k, (m, (Sq, Sv)) in enumerate(usable):
+                Jr = Jd[k] if Jd is not None else _model_jacobian(robot, targets, m, traj_q[m], traj_v[m], r[m], Sq, Sv,
+                                                                  duration)
+                S_cache[m] = (Jr, Sq, Sv)
+                need_jac[m], fresh[m], from_model[m] = False, False, True
         # One batched simulation: for every active reach whose Jacobian is stale (and not modelled),
         # the K perturbed mixes of its current β.
         jac_idx = active[need_jac[active]]

@@ -148,6 +148,17 @@ class Condition(ABC):
         ``None`` (the default) when the class has no batched form: then each is measured on its own."""
         return None
 
+    @classmethod
+    def residual_jacobian_each(
+        cls, conditions: Sequence["Condition"], robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64],
+        Sq: NDArray[np.float64], Sv: NDArray[np.float64], q_end: NDArray[np.float64],
+    ) -> NDArray[np.float64] | None:
+        """(B, w, K) how the residuals of B paths move with β: path k against ``conditions[k]`` (all of this class,
+        local, at one sample n), given the paths at n, ``q``, ``v`` (B, nv), their sensitivities there, ``Sq``,
+        ``Sv`` (B, nv, K) [per unit of β], and ``q_end`` (B, nv): ∂r/∂q · Sq + ∂r/∂v · Sv. ``None`` (the default)
+        when the class has no such form: refinement then differences :meth:`residual` along the sensitivities."""
+        return None
+
     @abstractmethod
     def measure(self, robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
         """(B,) the error [``unit``] of B paths ``q``, ``v`` (B, N+1, nv) at this condition."""
@@ -223,6 +234,12 @@ class PostureAt(Condition):
         n, targets = same
         return robot.difference(q[:, n], targets)
 
+    @classmethod
+    def residual_jacobian_each(cls, conditions: Sequence[Condition], robot: Robot, q: NDArray[np.float64],
+                               v: NDArray[np.float64], Sq: NDArray[np.float64], Sv: NDArray[np.float64],
+                               q_end: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        return Sq  # the wrapped difference moves with the posture itself
+
     def measure(self, robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.asarray(np.linalg.norm(self.residual(robot, q, v, self.target), axis=1), dtype=np.float64)
 
@@ -263,6 +280,12 @@ class VelocityAt(Condition):
             return None
         n, targets = same
         return np.asarray(v[:, n] - targets, dtype=np.float64)
+
+    @classmethod
+    def residual_jacobian_each(cls, conditions: Sequence[Condition], robot: Robot, q: NDArray[np.float64],
+                               v: NDArray[np.float64], Sq: NDArray[np.float64], Sv: NDArray[np.float64],
+                               q_end: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        return Sv
 
     def measure(self, robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.asarray(np.linalg.norm(v[:, self.n] - self.target, axis=1), dtype=np.float64)
@@ -319,6 +342,12 @@ class HandAt(Condition):
             return None
         n, targets = same
         return np.asarray(ee_positions(robot, q[:, n]) - targets, dtype=np.float64)
+
+    @classmethod
+    def residual_jacobian_each(cls, conditions: Sequence[Condition], robot: Robot, q: NDArray[np.float64],
+                               v: NDArray[np.float64], Sq: NDArray[np.float64], Sv: NDArray[np.float64],
+                               q_end: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        return np.asarray(ee_jacobians(robot, q) @ Sq, dtype=np.float64)  # J(q_n) S_q: the hand's (B, 3, K)
 
     def measure(self, robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.asarray(np.linalg.norm(ee_positions(robot, q[:, self.n]) - self.target, axis=1), dtype=np.float64)
@@ -395,6 +424,16 @@ class HandAtRest(Condition):
                 kept[k] = rest[k]._keep_scale(robot, q_end[k], float(scale))
         scales = np.array(kept, dtype=np.float64)
         return np.asarray(scales[:, None] * v[:, n], dtype=np.float64)
+
+    @classmethod
+    def residual_jacobian_each(cls, conditions: Sequence[Condition], robot: Robot, q: NDArray[np.float64],
+                               v: NDArray[np.float64], Sq: NDArray[np.float64], Sv: NDArray[np.float64],
+                               q_end: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        if not all(isinstance(c, HandAtRest) for c in conditions):
+            return None
+        rest = [c for c in conditions if isinstance(c, HandAtRest)]
+        scales = np.array([c._scale(robot, q_end[k]) for k, c in enumerate(rest)], dtype=np.float64)  # ℓ, kept
+        return np.asarray(scales[:, None, None] * Sv, dtype=np.float64)  # ℓ q̇ is linear in q̇
 
     def measure(self, robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.asarray(np.linalg.norm(ee_velocities(robot, q[:, self.n], v[:, self.n]), axis=1), dtype=np.float64)
