@@ -43,7 +43,7 @@ import numpy as np
 
 from .model import JointSpec
 
-__all__ = ["CompileError", "BuildOptions", "Library", "cache_dir", "model_key", "library_path", "is_cached", "build",
+__all__ = ["CompileError", "BuildOptions", "Library", "cache_dir", "model_key", "dynamics_key", "library_path", "is_cached", "build",
            "generate_source", "compile_library", "load_checked", "cached", "INLINE_MAX_OPS", "MAX_OPS"]
 
 #: Bumped whenever the generated code changes for the same model (invalidates the cache).
@@ -98,8 +98,15 @@ def cache_dir() -> Path:
 
 def model_key(specs: list[JointSpec], gravity: np.ndarray, opts: BuildOptions) -> str:
     """SHA-256 (24 hex digits) of everything the library depends on, model numbers to the bit."""
+    return dynamics_key(f"gen{GENERATOR_VERSION};inline{INLINE_MAX_OPS}", specs, gravity, opts)
+
+
+def dynamics_key(tag: str, specs: list[JointSpec], gravity: np.ndarray, opts: BuildOptions) -> str:
+    """SHA-256 (24 hex digits) of a library ``tag`` (its generator's version), CasADi's version, the machine,
+    the compiler and its flags, and every number of the dynamics (gravity, each joint's kind, parent, axis,
+    placement, inertia, armature and damping) to the bit."""
     h = hashlib.sha256()
-    h.update(f"gen{GENERATOR_VERSION};inline{INLINE_MAX_OPS};casadi{casadi_version()};{platform.machine()};{opts.cc};{' '.join(opts.cflags)}".encode())
+    h.update(f"{tag};casadi{casadi_version()};{platform.machine()};{opts.cc};{' '.join(opts.cflags)}".encode())
     h.update(np.asarray(gravity, dtype=float).tobytes())
     for js in specs:
         h.update(f"{js.kind};{js.parent};".encode())

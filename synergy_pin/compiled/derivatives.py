@@ -24,8 +24,6 @@ arm whose derivatives exceed :data:`MAX_OPS` operations.
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import platform
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +31,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from .codegen import BuildOptions, cached, casadi_version, load_checked
+from .codegen import BuildOptions, cached, dynamics_key, load_checked
 from .engine import _in_chunks
 from .model import JointSpec, UnsupportedModel
 
@@ -75,15 +73,7 @@ def derivative_function(specs: list[JointSpec], gravity: NDArray[np.float64]) ->
 
 def derivatives_key(specs: list[JointSpec], gravity: NDArray[np.float64], opts: BuildOptions) -> str:
     """SHA-256 (24 hex digits) of everything the library depends on, the model's numbers to the bit."""
-    h = hashlib.sha256()
-    h.update(f"derivatives{DERIVATIVES_GENERATOR_VERSION};casadi{casadi_version()};{platform.machine()};{opts.cc};"
-             f"{' '.join(opts.cflags)}".encode())
-    h.update(np.asarray(gravity, dtype=float).tobytes())
-    for js in specs:
-        h.update(f"{js.kind};{js.parent};".encode())
-        for arr in (js.axis, js.rotation, js.translation, js.inertia, np.array([js.armature, js.damping])):
-            h.update(np.ascontiguousarray(arr, dtype=float).tobytes())
-    return h.hexdigest()[:24]
+    return dynamics_key(f"derivatives{DERIVATIVES_GENERATOR_VERSION}", specs, gravity, opts)
 
 
 _DRIVER = r"""

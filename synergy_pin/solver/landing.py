@@ -49,18 +49,25 @@ class Landing:
     def _one(self, robot: Robot, i: int, q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.concatenate([c.residual(robot, q, v, self.q_end[i]) for c in self.conditions[i]], axis=1)
 
-    def _each(self, robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64], idx: NDArray[np.intp]) -> NDArray[np.float64] | None:
-        """The residuals of paths of several tasks condition by condition, each in one call
-        (:meth:`~synergy_pin.tasks.Condition.residual_each`); ``None`` where a condition has no batched form."""
+    def _columns(self, idx: NDArray[np.intp]) -> list[list[Condition]] | None:
+        """The conditions of tasks ``idx`` column by column (the j-th of every task), or ``None`` when there are
+        no tasks or their counts differ."""
         if idx.size == 0:
             return None
         conds = [self.conditions[int(i)] for i in idx]
         width = len(conds[0])
         if any(len(c) != width for c in conds):
             return None
+        return [[c[j] for c in conds] for j in range(width)]
+
+    def _each(self, robot: Robot, q: NDArray[np.float64], v: NDArray[np.float64], idx: NDArray[np.intp]) -> NDArray[np.float64] | None:
+        """The residuals of paths of several tasks condition by condition, each in one call
+        (:meth:`~synergy_pin.tasks.Condition.residual_each`); ``None`` where a condition has no batched form."""
+        columns = self._columns(idx)
+        if columns is None:
+            return None
         cols = []
-        for j in range(width):
-            col = [c[j] for c in conds]
+        for col in columns:
             kind = type(col[0])
             if "residual_each" not in kind.__dict__ or any(type(c) is not kind for c in col):
                 return None  # (a subclass that does not declare its own batched form is measured one by one)
@@ -77,16 +84,12 @@ class Landing:
         ``models[k]`` = (Sq, Sv), each (N+1, nv, K): each condition's own derivative
         (:meth:`~synergy_pin.tasks.Condition.residual_jacobian_each`), column by column, in one call per
         condition. ``None`` where a condition has none, or is not local at one sample for all the tasks."""
-        if idx.size == 0:
-            return None
-        conds = [self.conditions[int(i)] for i in idx]
-        width = len(conds[0])
-        if any(len(c) != width for c in conds):
+        columns = self._columns(idx)
+        if columns is None:
             return None
         n_steps = q.shape[1] - 1
         blocks = []
-        for j in range(width):
-            col = [c[j] for c in conds]
+        for col in columns:
             kind = type(col[0])
             n = col[0].n
             if ("residual_jacobian_each" not in kind.__dict__ or not kind.local or "local" not in kind.__dict__
