@@ -168,3 +168,29 @@ def test_refinement_and_feedback_agree_with_and_without_them(monkeypatch: pytest
         assert a.feedback is not None and b.feedback is not None
         ga, gb = a.feedback.plan.gains, b.feedback.plan.gains
         np.testing.assert_allclose(ga, gb, rtol=0, atol=1e-4 * float(np.max(np.abs(gb))))
+
+
+def test_a_first_compile_says_so_on_a_terminal(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """The first refinement on a new arm compiles its derivatives (seconds): on a terminal, one line says so;
+    once cached, nothing is said."""
+    import io
+    import sys
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    monkeypatch.setenv("SYNERGY_PIN_CACHE", str(tmp_path))
+    monkeypatch.setattr(compiled, "_DER_LIBS", {})
+    monkeypatch.setattr(compiled, "_DER_STATES", weakref.WeakKeyDictionary())
+    err = Terminal()
+    monkeypatch.setattr(sys, "stderr", err)
+    robot = _load("planar_arm_2dof")
+    assert compiled.derivatives_runner(robot) is not None
+    assert err.getvalue().count("compiling the dynamics' derivatives of planar_arm_2dof") == 1
+    monkeypatch.setattr(compiled, "_DER_LIBS", {})
+    monkeypatch.setattr(compiled, "_DER_STATES", weakref.WeakKeyDictionary())
+    again = Terminal()
+    monkeypatch.setattr(sys, "stderr", again)
+    assert compiled.derivatives_runner(_load("planar_arm_2dof")) is not None
+    assert "derivatives" not in again.getvalue()  # loaded from the cache

@@ -350,6 +350,10 @@ def _build_derivatives(robot: "Robot") -> "DerivativeLibrary | None":
         key = derivatives_key(specs, gravity, opts)
         lib = _DER_LIBS.get(key)
         if lib is None:
+            if sys.stderr.isatty() and not codegen.is_cached(f"{robot.source}-derivatives", key):
+                print(f"synergy-pin: compiling the dynamics' derivatives of {robot.source} for refinement "
+                      f"({robot.nv} joints; once, a few seconds, cached in {codegen.cache_dir()})", file=sys.stderr,
+                      flush=True)
             lib = build_derivatives(specs, gravity, opts, name=robot.source)
             if _disagreement("dynamics derivatives", reference_pairs(robot, lib)):
                 return None
