@@ -78,6 +78,7 @@ SELF_CHECK_RTOL = 1e-9
 
 Rollout = Callable[..., tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]]
 F = TypeVar("F", bound=Callable[..., Any])
+L = TypeVar("L")
 
 _PINNED: list[str] = []
 _LOCK = threading.RLock()
@@ -194,9 +195,40 @@ def _self_check(robot: "Robot", lib: "Library") -> str:
                                    + robot.damping * v[k]) for k in range(3)])
 
 
+def _why_not(exc: Exception) -> str:
+    """What to tell the user when a compiled library could not be had (Pinocchio's route is then used)."""
+    from . import codegen
+    from .model import UnsupportedModel
+
+    if isinstance(exc, UnsupportedModel):
+        return f"the compiled route does not support it: {exc}"
+    if isinstance(exc, codegen.CompileError):
+        return str(exc)
+    return f"{type(exc).__name__}: {exc}"  # CasADi or the loader failing in a way not foreseen
+
+
+def _kept(libs: dict[str, L], key: str, build: Callable[[], L], check: Callable[[L], str],
+          notice: tuple[str, str] | None = None) -> tuple[L | None, str]:
+    """The library of cache ``key``: the one this process loaded already (``libs``), else ``build()``, kept
+    when ``check(lib)`` finds no disagreement with Pinocchio; ``(None, why)`` when it does. ``notice``:
+    ``(cache name, message)``, printed on a terminal before a build that is not in the disk cache yet."""
+    from . import codegen
+
+    lib = libs.get(key)
+    if lib is None:
+        if notice is not None and sys.stderr.isatty() and not codegen.is_cached(notice[0], key):
+            print(notice[1], file=sys.stderr, flush=True)
+        lib = build()
+        why = check(lib)
+        if why:
+            return None, why
+        libs[key] = lib
+    return lib, ""
+
+
 def _build(robot: "Robot") -> _State:
     from . import codegen
-    from .model import UnsupportedModel, joint_specs
+    from .model import joint_specs
 
     if not casadi_installed():
         return _State(None, "CasADi is not installed (pip install 'synergy-pin[fast]')")
@@ -205,23 +237,13 @@ def _build(robot: "Robot") -> _State:
         gravity = np.array(robot.model.gravity.linear, dtype=float)
         opts = codegen.BuildOptions.from_env()
         key = codegen.model_key(specs, gravity, opts)
-        lib = _LIBS.get(key)
-        if lib is None:
-            if sys.stderr.isatty() and not codegen.is_cached(robot.source, key):
-                print(f"synergy-pin: compiling the RK4 step of {robot.source} ({robot.nv} joints; once, "
-                      f"cached in {codegen.cache_dir()})", file=sys.stderr, flush=True)
-            lib = codegen.build(specs, gravity, opts, name=robot.source)
-            why = _self_check(robot, lib)
-            if why:
-                return _State(None, why)
-            _LIBS[key] = lib
-    except UnsupportedModel as exc:
-        return _State(None, f"the compiled route does not support it: {exc}")
-    except codegen.CompileError as exc:
-        return _State(None, str(exc))
-    except Exception as exc:  # CasADi or the loader failing in a way not foreseen: say so, keep simulating
-        return _State(None, f"{type(exc).__name__}: {exc}")
-    return _State(lib)
+        kept = _kept(_LIBS, key, lambda: codegen.build(specs, gravity, opts, name=robot.source),
+                     lambda lib: _self_check(robot, lib),
+                     (robot.source, f"synergy-pin: compiling the RK4 step of {robot.source} ({robot.nv} joints; "
+                                    f"once, cached in {codegen.cache_dir()})"))
+    except Exception as exc:  # say why, keep simulating with Pinocchio
+        return _State(None, _why_not(exc))
+    return _State(*kept)
 
 
 def _state(robot: "Robot") -> _State:
@@ -291,27 +313,17 @@ _HAND_LIBS: dict[str, "HandLibrary"] = {}  # by cache key
 def _build_hand(robot: "Robot") -> "tuple[HandLibrary | None, str]":
     from . import codegen
     from .hand import build_hand, hand_key, hand_spec, self_check
-    from .model import UnsupportedModel, joint_specs
+    from .model import joint_specs
 
     try:
         specs = joint_specs(robot.model)
         hand = hand_spec(robot.model, robot.ee_frame_id)
         opts = codegen.BuildOptions.from_env()
         key = hand_key(specs, hand, opts)
-        lib = _HAND_LIBS.get(key)
-        if lib is None:
-            lib = build_hand(specs, hand, opts, name=robot.source)
-            why = self_check(robot, lib)
-            if why:
-                return None, why
-            _HAND_LIBS[key] = lib
-    except UnsupportedModel as exc:
-        return None, f"the compiled route does not support it: {exc}"
-    except codegen.CompileError as exc:
-        return None, str(exc)
-    except Exception as exc:  # CasADi or the loader failing in a way not foreseen: keep Pinocchio's kinematics
-        return None, f"{type(exc).__name__}: {exc}"
-    return lib, ""
+        return _kept(_HAND_LIBS, key, lambda: build_hand(specs, hand, opts, name=robot.source),
+                     lambda lib: self_check(robot, lib))
+    except Exception as exc:  # keep Pinocchio's kinematics
+        return None, _why_not(exc)
 
 
 def hand_runner(robot: "Robot", engine: str | None = None) -> "HandLibrary | None":
@@ -341,28 +353,21 @@ _DER_LIBS: dict[str, "DerivativeLibrary"] = {}  # by cache key
 def _build_derivatives(robot: "Robot") -> "DerivativeLibrary | None":
     from . import codegen
     from .derivatives import build_derivatives, derivatives_key, reference_pairs
-    from .model import UnsupportedModel, joint_specs
+    from .model import joint_specs
 
     try:
         specs = joint_specs(robot.model)
         gravity = np.array(robot.model.gravity.linear, dtype=float)
         opts = codegen.BuildOptions.from_env()
         key = derivatives_key(specs, gravity, opts)
-        lib = _DER_LIBS.get(key)
-        if lib is None:
-            if sys.stderr.isatty() and not codegen.is_cached(f"{robot.source}-derivatives", key):
-                print(f"synergy-pin: compiling the dynamics' derivatives of {robot.source} for refinement "
-                      f"({robot.nv} joints; once, a few seconds, cached in {codegen.cache_dir()})", file=sys.stderr,
-                      flush=True)
-            lib = build_derivatives(specs, gravity, opts, name=robot.source)
-            if _disagreement("dynamics derivatives", reference_pairs(robot, lib)):
-                return None
-            _DER_LIBS[key] = lib
-    except (UnsupportedModel, codegen.CompileError):
+        kept = _kept(_DER_LIBS, key, lambda: build_derivatives(specs, gravity, opts, name=robot.source),
+                     lambda lib: _disagreement("dynamics derivatives", reference_pairs(robot, lib)),
+                     (f"{robot.source}-derivatives",
+                      f"synergy-pin: compiling the dynamics' derivatives of {robot.source} for refinement "
+                      f"({robot.nv} joints; once, a few seconds, cached in {codegen.cache_dir()})"))
+        return kept[0]
+    except Exception:  # an arm too large, no compiler, or a failure not foreseen: keep Pinocchio's derivatives
         return None
-    except Exception:  # CasADi or the loader failing in a way not foreseen: keep Pinocchio's derivatives
-        return None
-    return lib
 
 
 def derivatives_runner(robot: "Robot") -> "DerivativeLibrary | None":
