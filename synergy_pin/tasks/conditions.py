@@ -429,9 +429,9 @@ class HandAtRest(Condition):
     def residual_jacobian_each(cls, conditions: Sequence[Condition], robot: Robot, q: NDArray[np.float64],
                                v: NDArray[np.float64], Sq: NDArray[np.float64], Sv: NDArray[np.float64],
                                q_end: NDArray[np.float64]) -> NDArray[np.float64] | None:
-        if not all(isinstance(c, HandAtRest) for c in conditions):
-            return None
         rest = [c for c in conditions if isinstance(c, HandAtRest)]
+        if len(rest) != len(conditions):
+            return None
         scales = np.array([c._scale(robot, q_end[k]) for k, c in enumerate(rest)], dtype=np.float64)  # ℓ, kept
         return np.asarray(scales[:, None, None] * Sv, dtype=np.float64)  # ℓ q̇ is linear in q̇
 
