@@ -116,12 +116,19 @@ def main(argv: list[str] | None = None) -> int:
     if args.problem != "hand" and args.robot != ROBOT:
         p.error(f"the joint problem is {ROBOT}'s (its displacement DQ has {ROBOT}'s joints); on {args.robot} "
                 "use --problem hand")
+    import synergy_pin as sp
+    from synergy_pin.tasks import reach_targets
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # example-robot-data's deprecation notices
+        try:  # the arm first: a wrong --robot is said in one line wherever the script runs
+            robot = sp.Robot.load(args.robot)
+        except sp.SynergyPinError as exc:
+            log(f"crocoddyl_reference: {exc}")
+            return 2
     try:
         import crocoddyl
         import pinocchio as pin
-
-        import synergy_pin as sp
-        from synergy_pin.tasks import reach_targets
     except ImportError as exc:
         log(f"crocoddyl_reference: {exc}; run it where synergy-pin's crocoddyl extra is installed: "
             "pip install -e '.[crocoddyl]'")
@@ -130,10 +137,6 @@ def main(argv: list[str] | None = None) -> int:
     if why is not None:
         log(f"crocoddyl_reference: {why}")
         return 2
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # example-robot-data's deprecation notices
-        robot = sp.Robot.load(args.robot)
     model, frame = robot.model, robot.ee_frame_id
     data = model.createData()
     q0, nv = np.asarray(robot.q0, dtype=float), model.nv

@@ -192,3 +192,11 @@ def test_crocoddyl_reference_takes_another_arm_for_the_hand_problem_only() -> No
                           capture_output=True, text=True, timeout=60, check=False)
     assert proc.returncode == 2 and proc.stdout == "" and "Traceback" not in proc.stderr
     assert "use --problem hand" in proc.stderr
+
+
+def test_crocoddyl_reference_says_an_unknown_robot_in_one_line() -> None:
+    """A wrong ``--robot`` is refused before anything else, in one line, wherever the script runs."""
+    proc = subprocess.run([sys.executable, str(SCRIPTS / "crocoddyl_reference.py"), "--robot", "nosuch_arm",
+                           "--problem", "hand"], capture_output=True, text=True, timeout=120, check=False)
+    assert proc.returncode == 2 and proc.stdout == "" and "Traceback" not in proc.stderr
+    assert "unknown robot 'nosuch_arm'" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1

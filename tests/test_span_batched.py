@@ -7,7 +7,6 @@ two must agree on which tasks are spanned, and a refused task must be described 
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 import synergy_pin as sp
